@@ -1,0 +1,84 @@
+"""exploratory: continuous-time RL as entropy-regularised (exploratory) stochastic control.
+
+The reference implementation of Wang, Zariphopoulou and Zhou, "Exploration versus exploitation
+in reinforcement learning: a stochastic control approach" (the seed paper), with its
+multi-dimensional generalisation. This module only re-exports.
+"""
+
+from .errors import ExploratoryError, NotAdmissibleError, NotSolvableError, ParameterError
+from .evaluate import PolicyEvaluation, evaluate_policy, moment_system
+from .lq import (
+    ClassicalSolution,
+    ExploratorySolution,
+    K2Root,
+    OptimalStateSDE,
+    SeedConditions,
+    VanishingExploration,
+    classical_from_exploratory,
+    exploration_cost,
+    exploratory_from_classical,
+    k2_quadratic,
+    k2_roots,
+    optimal_state_sde,
+    seed_conditions,
+    solve,
+    solve_classical,
+    vanishing_exploration,
+)
+from .policy import DiracPolicy, GaussianPolicy, GridPolicy, LinearGaussianPolicy, Policy
+from .problem import LQ_KEYS, ControlledDiffusion, LQProblem
+from .relaxed import (
+    LQHamiltonian,
+    exploratory_diffusion_sq,
+    exploratory_drift,
+    exploratory_reward,
+    exploratory_volatility,
+    gibbs_policy,
+    lq_hamiltonian,
+)
+from .riccati import RiccatiSolution, solve_stochastic_are
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ExploratoryError",
+    "NotAdmissibleError",
+    "NotSolvableError",
+    "ParameterError",
+    "PolicyEvaluation",
+    "evaluate_policy",
+    "moment_system",
+    "ClassicalSolution",
+    "ExploratorySolution",
+    "K2Root",
+    "OptimalStateSDE",
+    "SeedConditions",
+    "VanishingExploration",
+    "classical_from_exploratory",
+    "exploration_cost",
+    "exploratory_from_classical",
+    "k2_quadratic",
+    "k2_roots",
+    "optimal_state_sde",
+    "seed_conditions",
+    "solve",
+    "solve_classical",
+    "vanishing_exploration",
+    "DiracPolicy",
+    "GaussianPolicy",
+    "GridPolicy",
+    "LinearGaussianPolicy",
+    "Policy",
+    "LQ_KEYS",
+    "ControlledDiffusion",
+    "LQProblem",
+    "LQHamiltonian",
+    "exploratory_diffusion_sq",
+    "exploratory_drift",
+    "exploratory_reward",
+    "exploratory_volatility",
+    "gibbs_policy",
+    "lq_hamiltonian",
+    "RiccatiSolution",
+    "solve_stochastic_are",
+]

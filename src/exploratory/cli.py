@@ -1,0 +1,226 @@
+"""Command line: ``exploratory solve | demo``.
+
+Any bad input exits with code 2 and a one-line reason on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ExploratoryError
+from .evaluate import evaluate_policy
+from .lq import ExploratorySolution, solve
+from .problem import LQ_KEYS, LQProblem
+
+#: The demo's built-in problem: every coefficient non-zero (Q != 0 and B + CD != 0, so the
+#: seed's misprinted k1 would be visibly wrong here).
+DEMO_PROBLEM: dict[str, float] = {
+    "A": -0.5,
+    "B": 1.0,
+    "C": 0.2,
+    "D": 0.3,
+    "M": 1.0,
+    "R": 0.1,
+    "N": 1.0,
+    "P": 0.2,
+    "Q": -0.1,
+    "rho": 1.0,
+    "lam": 0.1,
+}
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported in one line, exit code 2."""
+
+
+def load_config(path: str) -> dict[str, Any]:
+    """Read a JSON or TOML problem file (by extension; otherwise JSON, then TOML)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise UsageError(f"--config: cannot read {path}: {e.strerror}") from None
+    if p.suffix.lower() == ".toml":
+        return _toml(text, path)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        if p.suffix.lower() == ".json":
+            raise UsageError(f"--config: {path} is not valid JSON: {e}") from None
+        data = _toml(text, path)
+    if not isinstance(data, dict):
+        raise UsageError(f"--config: {path} must hold one object of keys {', '.join(LQ_KEYS)}")
+    return data
+
+
+def _toml(text: str, path: str) -> dict[str, Any]:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise UsageError(f"--config: {path} is not valid TOML or JSON: {e}") from None
+
+
+def problem_from_args(args: argparse.Namespace, default: dict[str, Any] | None = None) -> LQProblem:
+    """The problem from --config and/or the scalar flags (flags override the file)."""
+    spec: dict[str, Any] = dict(default or {})
+    if args.config:
+        spec = load_config(args.config)
+    for k in LQ_KEYS:
+        v = getattr(args, f"coef_{k}", None)
+        if v is not None:
+            spec[k] = v
+    if not spec:
+        raise UsageError("give --config FILE or every one of the flags --A ... --lam")
+    return LQProblem.from_dict(spec)
+
+
+def _add_problem_args(sp: argparse.ArgumentParser) -> None:
+    sp.add_argument(
+        "--config", metavar="FILE", help="JSON or TOML file with keys " + ", ".join(LQ_KEYS)
+    )
+    g = sp.add_argument_group("scalar coefficients (override the file's values)")
+    for k in LQ_KEYS:
+        g.add_argument(f"--{k}", dest=f"coef_{k}", type=float, metavar="X")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return np.array2string(np.asarray(v), precision=6, suppress_small=False)
+
+
+def _solution_table(sol: ExploratorySolution) -> str:
+    p = sol.problem
+    rows = [
+        ("problem", f"n={p.n}, m={p.m}, d={p.d}, rho={p.rho:g}, lam={p.lam:g}"),
+        ("solved by", sol.theorem),
+        ("k2", _fmt(sol.k2)),
+        ("k1", _fmt(sol.k1)),
+        ("k0", _fmt(sol.k0)),
+        ("mean gain", _fmt(sol.policy.to_dict()["mean_gain"])),
+        ("mean offset", _fmt(sol.policy.to_dict()["mean_offset"])),
+        ("covariance", _fmt(sol.policy.to_dict()["covariance"])),
+        ("exploration cost", _fmt(sol.exploration_cost)),
+        ("closed-loop rate", _fmt(sol.closed_loop_rate) + "  (E|X|^2 growth rate - rho; < 0)"),
+        ("classical k0", _fmt(sol.classical.k0)),
+    ]
+    c = sol.conditions
+    rows.append(
+        (
+            "seed conditions",
+            f"M>=0: {c.M_nonnegative}, N>0: {c.N_positive}, R^2<MN: {c.R2_below_MN}, "
+            f"Assumption 3: {c.assumption_3}",
+        )
+    )
+    for i, r in enumerate(sol.roots):
+        mark = "taken" if i == sol.root_index else "     "
+        rows.append((f"root {i + 1} ({mark})", f"k2 = {r.k2:.10g}: {r.status}"))
+    w = max(len(a) for a, _ in rows)
+    lines = []
+    for a, b in rows:
+        b_lines = str(b).splitlines() or [""]
+        lines.append(f"{a:<{w}}  {b_lines[0]}")
+        lines.extend(" " * (w + 2) + x for x in b_lines[1:])
+    return "\n".join(lines)
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    sol = solve(problem_from_args(args))
+    if args.json:
+        print(json.dumps(sol.to_dict(), indent=2))
+    else:
+        print(_solution_table(sol))
+    return 0
+
+
+def _demo_states(p: LQProblem) -> np.ndarray:
+    if p.is_scalar:
+        return np.linspace(-3.0, 3.0, 13)
+    rng = np.random.default_rng(0)
+    return rng.uniform(-2.0, 2.0, size=(13, p.n))
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    p = problem_from_args(args, DEMO_PROBLEM)
+    sol = solve(p)
+    xs = _demo_states(p)
+    v = np.asarray(sol.value(xs))
+    res = np.asarray(sol.hjb_residual(xs)) / np.maximum(1.0, np.abs(p.rho * v))
+    ev = evaluate_policy(p, sol.policy)
+    gap = np.asarray(ev.value(xs)) - v
+    cl = evaluate_policy(p, sol.classical.policy)
+    reward_only = evaluate_policy(p, sol.policy, include_entropy=False)
+    cost = np.asarray(cl.value(xs)) - np.asarray(reward_only.value(xs))
+    report = {
+        "problem": p.to_dict(),
+        "solution": sol.to_dict(),
+        "checks": {
+            "hjb_residual_max_relative": float(np.max(np.abs(res))),
+            "moment_value_minus_closed_form_max": float(np.max(np.abs(gap))),
+            "exploration_cost_from_moments": [float(np.min(cost)), float(np.max(cost))],
+            "exploration_cost_theorem_8": sol.exploration_cost,
+        },
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print("exploratory demo: the exploratory LQ problem of the seed, solved and checked\n")
+    print(_solution_table(sol))
+    print("\nchecks, at 13 states:")
+    print(f"  HJB residual |rho v - sup_pi H| / max(1, |rho v|) <= {np.max(np.abs(res)):.2e}")
+    print(f"  exact value of pi* from the moment equations - V(x): <= {np.max(np.abs(gap)):.2e}")
+    print(
+        f"  exploration cost V_cl - (V - entropy part), from the moment equations: "
+        f"{np.min(cost):.12f} .. {np.max(cost):.12f}"
+    )
+    print(
+        f"  Theorem 8 (m lam / (2 rho)):                                          "
+        f"{sol.exploration_cost:.12f}"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="exploratory",
+        description="Exploratory (entropy-regularised) stochastic control: solve, check, demo.",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    sp = sub.add_parser("solve", help="solve an LQ problem in closed form (Theorems 2, 4, 7, 8)")
+    _add_problem_args(sp)
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_solve)
+    dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")
+    _add_problem_args(dp)
+    dp.add_argument("--json", action="store_true", help="print the report as JSON")
+    dp.set_defaults(func=cmd_demo)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``exploratory`` command; returns the exit code."""
+    ap = build_parser()
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # argparse already printed a one-line usage error
+        return int(e.code or 0)
+    try:
+        return int(args.func(args))
+    except (ExploratoryError, UsageError) as e:
+        print(f"exploratory {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,261 @@
+"""Exact value and admissibility of linear-Gaussian feedback policies, from moment equations.
+
+Under the feedback pi(. ; x) = N(K x + k, Sigma) the exploratory state (eq. (LQ_dynamics), and
+its matrix form) is a linear SDE with drift A_bar x + B k, A_bar = A + B K, and
+sigma~ sigma~' = sum_j (C_bar_j x + d_j)(C_bar_j x + d_j)' + D_j Sigma D_j', with
+C_bar_j = C_j + D_j K, d_j = D_j k. Its first and second moments mu(t) = E[X_t] and
+S(t) = E[X_t X_t'] solve the closed linear ODE (Appendix C, Lemma; the matrix case is the same
+computation)
+
+.. math::
+
+    \\dot\\mu = \\bar A\\mu + Bk,\\qquad
+    \\dot S = \\bar AS + S\\bar A' + \\sum_j\\big(\\bar C_jS\\bar C_j' + \\bar C_j\\mu d_j'
+    + d_j\\mu'\\bar C_j' + d_jd_j' + D_j\\Sigma D_j'\\big) + Bk\\mu' + \\mu k'B'.
+
+With z = (1, mu, vec S) this reads dz/dt = G z, and the expected running reward
+E[r~(X_t, pi) + lam H(pi)] = l'z(t) is linear in z. Hence the value is the Laplace transform
+
+.. math::
+
+    J(x) = \\int_0^\\infty e^{-\\rho t}\\,l'e^{Gt}z_0\\,dt = l'(\\rho I - G)^{-1}z_0,
+    \\qquad z_0 = (1, x, \\mathrm{vec}\\,xx'),
+
+finite and admissible (conditions (iv)-(v) of §4) exactly when every eigenvalue of G has real
+part < rho. This route shares no code with the Riccati/closed-form solvers, which is why the
+tests use it to check them. The seed's explicit solutions of these ODEs (Appendix C, cases
+(a)-(e)) contain misprints; see ``docs/departures.md``. Here they are never needed: the matrix
+exponential and the Laplace transform cover every case at once.
+
+For a :class:`~exploratory.policy.DiracPolicy` the value is the classical, entropy-free one
+(eq. (LQ_classical_V)), and the result says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import NotAdmissibleError, ParameterError
+from .policy import DiracPolicy, LinearGaussianPolicy, Policy
+from .problem import LQProblem
+
+__all__ = ["PolicyEvaluation", "evaluate_policy", "moment_system"]
+
+_REF = "admissibility conditions (iv)-(v) of Section 4"
+
+
+@dataclass(frozen=True)
+class MomentSystem:
+    """dz/dt = G z with z = (1, mu, vec S), and the reward vector l (E[reward] = l'z)."""
+
+    G: np.ndarray
+    ell: np.ndarray
+    n: int
+
+    def z0(self, x: np.ndarray) -> np.ndarray:
+        """Initial moment vector(s) for state(s) x of shape (..., n) -> (..., 1 + n + n^2)."""
+        x = np.asarray(x, dtype=float)
+        outer = np.einsum("...i,...j->...ij", x, x).reshape(x.shape[:-1] + (self.n * self.n,))
+        return np.concatenate([np.ones(x.shape[:-1] + (1,)), x, outer], axis=-1)
+
+
+def _policy_parts(
+    problem: LQProblem, policy: Policy
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    if isinstance(policy, LinearGaussianPolicy):
+        K, k, Sig, entropy = policy.mean_gain, policy.mean_offset, policy.covariance, True
+    elif isinstance(policy, DiracPolicy):
+        K, k, Sig, entropy = policy.gain, policy.offset, np.zeros((policy.m, policy.m)), False
+    else:
+        raise ParameterError(
+            "policy",
+            "exact evaluation needs a LinearGaussianPolicy or DiracPolicy, got "
+            f"{type(policy).__name__}"
+            " (use Monte Carlo for other policies)",
+        )
+    if K.shape != (problem.m, problem.n):
+        raise ParameterError(
+            "policy", f"mean gain must have shape ({problem.m}, {problem.n}), got {K.shape}"
+        )
+    return K, k, Sig, entropy
+
+
+def moment_system(
+    problem: LQProblem, policy: Policy, *, include_entropy: bool = True
+) -> MomentSystem:
+    """The moment ODE matrix G and reward vector l of a linear-Gaussian or Dirac policy."""
+    K, k, Sig, has_entropy = _policy_parts(problem, policy)
+    p = problem
+    n = p.n
+    eye = np.eye(n)
+    Ab = p.A + p.B @ K
+    Bk = p.B @ k
+    dim = 1 + n + n * n
+    G = np.zeros((dim, dim))
+    mu, S = slice(1, 1 + n), slice(1 + n, dim)
+    G[mu, 0] = Bk
+    G[mu, mu] = Ab
+    LS = np.kron(Ab, eye) + np.kron(eye, Ab)
+    Tmu = np.kron(Bk[:, None], eye) + np.kron(eye, Bk[:, None])
+    const = np.zeros((n, n))
+    for Cj, Dj in zip(p.C, p.D):
+        Cb = Cj + Dj @ K
+        dj = Dj @ k
+        LS += np.kron(Cb, Cb)
+        Tmu += np.kron(Cb, dj[:, None]) + np.kron(dj[:, None], Cb)
+        const += np.outer(dj, dj) + Dj @ Sig @ Dj.T
+    G[S, S] = LS
+    G[S, mu] = Tmu
+    G[S, 0] = const.reshape(-1)
+    # E[r~ + lam H] = l'z
+    W = 0.5 * p.M + p.R @ K + 0.5 * K.T @ p.N @ K
+    w1 = p.R @ k + K.T @ p.N @ k + p.P + K.T @ p.Q
+    c0 = 0.5 * k @ p.N @ k + 0.5 * np.trace(p.N @ Sig) + p.Q @ k
+    ell = np.concatenate([[-c0], -w1, -W.reshape(-1)])
+    if include_entropy and has_entropy:
+        sign, logdet = np.linalg.slogdet(Sig)
+        ell[0] += p.lam * 0.5 * (logdet + p.m * np.log(2 * np.pi * np.e))
+    return MomentSystem(G=G, ell=ell, n=n)
+
+
+@dataclass(frozen=True)
+class PolicyEvaluation:
+    """The exact value J(x) = 1/2 x'k2 x + k1'x + k0 of a linear-Gaussian or Dirac policy.
+
+    Attributes:
+        problem: the problem.
+        objective: ``"entropy-regularised"`` (eq. (LQ-V)), ``"classical (entropy-free)"`` for a
+            Dirac policy (eq. (LQ_classical_V)), or ``"reward only (entropy excluded)"``.
+        admissible: conditions (iv)-(v) of §4 hold (second moments grow slower than e^{rho t}).
+        growth_rate: the largest real part of the eigenvalues of the moment ODE for
+            (E[X], E[XX']), i.e. without the constant mode (admissible iff < rho).
+        condition_iv_waived: the reward does not see the state, so only (v) is needed (Theorem 2).
+        k2, k1, k0: the value's coefficients (floats for a scalar problem), or None if not
+            admissible.
+    """
+
+    problem: LQProblem
+    objective: str
+    admissible: bool
+    growth_rate: float
+    condition_iv_waived: bool
+    k2: Any
+    k1: Any
+    k0: float | None
+    _system: MomentSystem
+    _w: np.ndarray | None
+
+    def value(self, x: Any, horizon: float | None = None) -> Any:
+        """J(x), vectorised; with ``horizon`` the value truncated at t = horizon.
+
+        Raises:
+            NotAdmissibleError: for an inadmissible policy (its value is not finite).
+        """
+        if not self.admissible:
+            raise NotAdmissibleError(
+                "policy",
+                f"second moments grow at rate {self.growth_rate:.6g} >= rho = {self.problem.rho:g}",
+                _REF,
+            )
+        xs = _state_array(self.problem, x)
+        z0 = self._system.z0(xs)
+        sysm = self._system
+        if horizon is None:
+            w = self._w
+        else:
+            if not (np.isfinite(horizon) and horizon > 0):
+                raise ParameterError("horizon", f"must be finite and > 0, got {horizon}")
+            dim = len(sysm.ell)
+            big = np.zeros((2 * dim, 2 * dim))
+            big[:dim, :dim] = sysm.G - self.problem.rho * np.eye(dim)
+            big[:dim, dim:] = np.eye(dim)
+            integral = sla.expm(big * horizon)[:dim, dim:]
+            w = integral.T @ sysm.ell
+        out = z0 @ w
+        return float(out) if np.ndim(out) == 0 else out
+
+    def moments(self, x: Any, t: float) -> tuple[Any, Any]:
+        """(E[X_t], E[X_t X_t']) from the initial state x (floats for a scalar problem)."""
+        xs = np.asarray(_state_array(self.problem, x), dtype=float)
+        z = sla.expm(self._system.G * t) @ self._system.z0(xs)
+        n = self.problem.n
+        mean, second = z[1 : 1 + n], z[1 + n :].reshape(n, n)
+        if self.problem.is_scalar:
+            return float(mean[0]), float(second[0, 0])
+        return mean, second
+
+
+def _state_array(problem: LQProblem, x: Any) -> np.ndarray:
+    xs = np.asarray(x, dtype=float)
+    if problem.is_scalar:
+        return xs[..., None]
+    if xs.shape[-1:] != (problem.n,):
+        raise ParameterError("x", f"states must have shape (..., {problem.n}), got {xs.shape}")
+    return xs
+
+
+def evaluate_policy(
+    problem: LQProblem, policy: Policy, *, include_entropy: bool = True
+) -> PolicyEvaluation:
+    """Exact value and admissibility of a linear-Gaussian or Dirac feedback policy.
+
+    Args:
+        problem: the LQ problem.
+        policy: a :class:`LinearGaussianPolicy` (entropy-regularised value) or
+            :class:`DiracPolicy` (classical value).
+        include_entropy: False gives the reward-only part of a Gaussian policy's value (the term
+            in brackets of the exploration cost, eq. (exploration_cost)).
+
+    Example:
+        >>> from exploratory import LQProblem, LinearGaussianPolicy, evaluate_policy
+        >>> p = LQProblem(A=-1.0, B=0.0, C=0.0, D=0.0, M=0.0, R=0.0, N=1.0, P=0.0, Q=0.0,
+        ...               rho=1.0, lam=1.0)
+        >>> ev = evaluate_policy(p, LinearGaussianPolicy(0.0, 0.0, 1.0))
+        >>> import math
+        >>> abs(ev.value(0.0) - 0.5 * (math.log(2 * math.pi * math.e) - 1.0)) < 1e-12
+        True
+    """
+    sysm = moment_system(problem, policy, include_entropy=include_entropy)
+    eig = np.linalg.eigvals(sysm.G[1:, 1:])  # the constant mode (eigenvalue 0) excluded
+    growth = float(np.max(eig.real))
+    state_blind = not np.any(sysm.ell[1:])
+    admissible = growth < problem.rho or state_blind
+    if isinstance(policy, DiracPolicy):
+        objective = "classical (entropy-free)"
+    elif include_entropy:
+        objective = "entropy-regularised"
+    else:
+        objective = "reward only (entropy excluded)"
+    k2 = k1 = k0 = w = None
+    if admissible:
+        n = problem.n
+        dim = len(sysm.ell)
+        if state_blind:  # only the constant mode is seen: J = l_0 / rho
+            w = np.zeros(dim)
+            w[0] = sysm.ell[0] / problem.rho
+        else:
+            w = np.linalg.solve((problem.rho * np.eye(dim) - sysm.G).T, sysm.ell)
+        WS = w[1 + n :].reshape(n, n)
+        K2 = WS + WS.T
+        k1v = w[1 : 1 + n]
+        k0 = float(w[0])
+        if problem.is_scalar:
+            k2, k1 = float(K2[0, 0]), float(k1v[0])
+        else:
+            k2, k1 = K2, k1v
+    return PolicyEvaluation(
+        problem=problem,
+        objective=objective,
+        admissible=bool(admissible),
+        growth_rate=growth,
+        condition_iv_waived=bool(state_blind and growth >= problem.rho),
+        k2=k2,
+        k1=k1,
+        k0=k0,
+        _system=sysm,
+        _w=w,
+    )

@@ -1,0 +1,349 @@
+"""Problem specifications: the LQ problem of Section 4 and a general controlled diffusion.
+
+The classical controlled dynamics (eq. (classical_state), and (LQ_SDE) in the LQ case) are
+
+.. math::
+
+    dx_t = (A x_t + B u_t)\\,dt + \\sum_{j=1}^{d} (C_j x_t + D_j u_t)\\,dW^j_t,
+
+with reward :math:`r(x,u) = -(\\tfrac12 x'Mx + x'Ru + \\tfrac12 u'Nu + P'x + Q'u)` (eq.
+(LQ_general_reward)), discount ``rho`` (:math:`\\rho`) and temperature ``lam`` (:math:`\\lambda`).
+The scalar problem of the seed is the case n = m = d = 1 given with plain numbers; it returns
+plain floats everywhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["LQProblem", "ControlledDiffusion", "LQ_KEYS"]
+
+#: The keys a problem specification must have, in the seed's notation.
+LQ_KEYS: tuple[str, ...] = ("A", "B", "C", "D", "M", "R", "N", "P", "Q", "rho", "lam")
+
+_SPEC = "problem specification, eqs. (LQ_SDE)-(LQ_general_reward)"
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _as_array(name: str, value: Any, ndim: int) -> np.ndarray:
+    if isinstance(value, bool):
+        raise ParameterError(name, f"must be a number or an array, got {value!r}", _SPEC)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            name, f"must be numeric (a number, or nested lists of numbers), got {value!r}", _SPEC
+        ) from None
+    if arr.ndim != ndim:
+        raise ParameterError(name, f"must be {ndim}-dimensional, got shape {arr.shape}", _SPEC)
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(name, "must be finite (no NaN or inf)", _SPEC)
+    return arr
+
+
+def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...], meaning: str) -> None:
+    if arr.shape != shape:
+        raise ParameterError(name, f"must have shape {shape} ({meaning}), got {arr.shape}", _SPEC)
+
+
+def _check_symmetric(name: str, arr: np.ndarray) -> None:
+    scale = max(1.0, float(np.max(np.abs(arr))))
+    if not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * scale):
+        raise ParameterError(
+            name, "must be symmetric (only its symmetric part enters the reward)", _SPEC
+        )
+
+
+def _positive_scalar(name: str, value: Any, reference: str) -> float:
+    if not _is_number(value):
+        raise ParameterError(name, f"must be a number, got {value!r}", reference)
+    v = float(value)
+    if not np.isfinite(v):
+        raise ParameterError(name, f"must be finite, got {v}", reference)
+    if v <= 0.0:
+        raise ParameterError(name, f"must be > 0, got {v}", reference)
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class LQProblem:
+    """An entropy-regularised (exploratory) linear-quadratic problem (Section 4).
+
+    Scalar problem (the seed's): pass plain numbers for every coefficient. Matrix problem: n
+    states, m controls, d independent Brownian motions, with
+
+    =========  ===========  =================================================
+    parameter  shape        meaning
+    =========  ===========  =================================================
+    ``A``      (n, n)       state drift
+    ``B``      (n, m)       control drift
+    ``C``      (d, n, n)    state noise loadings :math:`C_j`
+    ``D``      (d, n, m)    control noise loadings :math:`D_j`
+    ``M``      (n, n)       state cost (symmetric)
+    ``R``      (n, m)       cross cost
+    ``N``      (m, m)       control cost (symmetric)
+    ``P``      (n,)         linear state cost
+    ``Q``      (m,)         linear control cost
+    ``rho``    float > 0    discount rate :math:`\\rho`
+    ``lam``    float > 0    temperature :math:`\\lambda`
+    =========  ===========  =================================================
+
+    ``C`` and ``D`` given as a single (n, n) and (n, m) matrix mean d = 1.
+
+    After construction every coefficient is stored as a float64 array of the shape above (also
+    for the scalar problem, where n = m = d = 1); :attr:`is_scalar` records which form the user
+    gave, and results are returned as floats when it is true.
+
+    Raises:
+        ParameterError: on wrong shapes, non-finite numbers, non-symmetric ``M`` or ``N``,
+            ``rho <= 0`` or ``lam <= 0``.
+
+    Example:
+        >>> p = LQProblem(A=-0.5, B=1.0, C=0.2, D=0.3, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0,
+        ...               rho=1.0, lam=0.1)
+        >>> p.n, p.m, p.d, p.is_scalar
+        (1, 1, 1, True)
+    """
+
+    A: Any
+    B: Any
+    C: Any
+    D: Any
+    M: Any
+    R: Any
+    N: Any
+    P: Any
+    Q: Any
+    rho: float
+    lam: float
+    is_scalar: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        rho = _positive_scalar("rho", self.rho, "the discounted objective (LQ-V) needs rho > 0")
+        lam = _positive_scalar(
+            "lam", self.lam, "the entropy-regularised objective (entropy_goal) needs lam > 0"
+        )
+        coeffs = {k: getattr(self, k) for k in LQ_KEYS[:9]}
+        scalar_flags = [_is_number(v) for v in coeffs.values()]
+        if all(scalar_flags):
+            arrs = {
+                "A": np.array([[float(self.A)]]),
+                "B": np.array([[float(self.B)]]),
+                "C": np.array([[[float(self.C)]]]),
+                "D": np.array([[[float(self.D)]]]),
+                "M": np.array([[float(self.M)]]),
+                "R": np.array([[float(self.R)]]),
+                "N": np.array([[float(self.N)]]),
+                "P": np.array([float(self.P)]),
+                "Q": np.array([float(self.Q)]),
+            }
+            for k, v in arrs.items():
+                if not np.all(np.isfinite(v)):
+                    raise ParameterError(k, "must be finite (no NaN or inf)", _SPEC)
+            is_scalar = True
+        else:
+            if any(scalar_flags):
+                mixed = [k for k, f in zip(coeffs, scalar_flags) if f]
+                raise ParameterError(
+                    ",".join(mixed),
+                    "a matrix problem needs every coefficient as an array; give all of "
+                    "A..Q as plain numbers for the scalar problem",
+                    _SPEC,
+                )
+            arrs = self._matrix_arrays(coeffs)
+            is_scalar = False
+        for k, v in arrs.items():
+            object.__setattr__(self, k, v)
+        object.__setattr__(self, "rho", rho)
+        object.__setattr__(self, "lam", lam)
+        object.__setattr__(self, "is_scalar", is_scalar)
+        _check_symmetric("M", self.M)
+        _check_symmetric("N", self.N)
+
+    @staticmethod
+    def _matrix_arrays(c: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        A = _as_array("A", c["A"], 2)
+        n = A.shape[0]
+        _check_shape("A", A, (n, n), "n x n")
+        B = _as_array("B", c["B"], 2)
+        if B.shape[0] != n:
+            raise ParameterError("B", f"must have shape (n, m) = ({n}, m), got {B.shape}", _SPEC)
+        m = B.shape[1]
+        if m < 1:
+            raise ParameterError("B", "needs at least one control column (m >= 1)", _SPEC)
+        C = _as_stack("C", c["C"])
+        d = C.shape[0]
+        _check_shape("C", C, (d, n, n), "a list of d n x n matrices")
+        D = _as_stack("D", c["D"])
+        _check_shape("D", D, (d, n, m), "a list of d n x m matrices, as many as C")
+        M = _as_array("M", c["M"], 2)
+        _check_shape("M", M, (n, n), "n x n")
+        R = _as_array("R", c["R"], 2)
+        _check_shape("R", R, (n, m), "n x m")
+        N = _as_array("N", c["N"], 2)
+        _check_shape("N", N, (m, m), "m x m")
+        P = _as_array("P", c["P"], 1)
+        _check_shape("P", P, (n,), "length n")
+        Q = _as_array("Q", c["Q"], 1)
+        _check_shape("Q", Q, (m,), "length m")
+        return {"A": A, "B": B, "C": C, "D": D, "M": M, "R": R, "N": N, "P": P, "Q": Q}
+
+    # -- sizes ---------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return int(self.A.shape[0])
+
+    @property
+    def m(self) -> int:
+        """Number of controls."""
+        return int(self.B.shape[1])
+
+    @property
+    def d(self) -> int:
+        """Number of independent Brownian motions."""
+        return int(self.C.shape[0])
+
+    @property
+    def state_independent_reward(self) -> bool:
+        """True when M = R = P = 0: the reward depends on u only (Theorem 2's case)."""
+        return not (np.any(self.M) or np.any(self.R) or np.any(self.P))
+
+    # -- construction --------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, spec: Mapping[str, Any]) -> LQProblem:
+        """Build from a mapping with exactly the keys :data:`LQ_KEYS`.
+
+        Raises:
+            ParameterError: if a key is missing or unknown, or any value is invalid.
+        """
+        if not isinstance(spec, Mapping):
+            raise ParameterError("config", f"must be a mapping of keys to values, got {spec!r}")
+        missing = [k for k in LQ_KEYS if k not in spec]
+        unknown = sorted(k for k in spec if k not in LQ_KEYS)
+        if unknown:
+            raise ParameterError(
+                ",".join(unknown), f"unknown key(s); the keys are {', '.join(LQ_KEYS)}", _SPEC
+            )
+        if missing:
+            raise ParameterError(
+                ",".join(missing), "missing key(s); every one of A..Q, rho, lam is required", _SPEC
+            )
+        return cls(**{k: spec[k] for k in LQ_KEYS})
+
+    def to_dict(self) -> dict[str, Any]:
+        """The specification as plain Python numbers and lists (JSON-ready)."""
+        out: dict[str, Any] = {}
+        for k in LQ_KEYS[:9]:
+            v = getattr(self, k)
+            out[k] = float(v.reshape(-1)[0]) if self.is_scalar else v.tolist()
+        out["rho"] = self.rho
+        out["lam"] = self.lam
+        return out
+
+    def replace(self, **changes: Any) -> LQProblem:
+        """A copy with some coefficients changed (same form: scalar or matrix)."""
+        spec = self.to_dict()
+        unknown = sorted(set(changes) - set(LQ_KEYS))
+        if unknown:
+            raise ParameterError(",".join(unknown), f"unknown key(s); the keys are {LQ_KEYS}")
+        spec.update(changes)
+        return LQProblem.from_dict(spec)
+
+    # -- the model as functions (used by the general exploratory operators) --------------------
+    def reward(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """r(x, u) of eq. (LQ_general_reward), vectorised: x (..., n), u (..., m) -> (...)."""
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        return -(
+            0.5 * np.einsum("...i,ij,...j->...", x, self.M, x)
+            + np.einsum("...i,ij,...j->...", x, self.R, u)
+            + 0.5 * np.einsum("...i,ij,...j->...", u, self.N, u)
+            + x @ self.P
+            + u @ self.Q
+        )
+
+    def drift(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """b(x, u) = Ax + Bu, vectorised: (..., n)."""
+        return np.asarray(x) @ self.A.T + np.asarray(u) @ self.B.T
+
+    def diffusion(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """sigma(x, u): the n x d matrix with columns C_j x + D_j u, vectorised: (..., n, d)."""
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        return np.einsum("jab,...b->...aj", self.C, x) + np.einsum("jab,...b->...aj", self.D, u)
+
+    def as_diffusion(self) -> ControlledDiffusion:
+        """This problem as a general :class:`ControlledDiffusion` (for the generic operators)."""
+        return ControlledDiffusion(
+            drift=self.drift,
+            diffusion=self.diffusion,
+            reward=self.reward,
+            n=self.n,
+            m=self.m,
+            d=self.d,
+            rho=self.rho,
+            lam=self.lam,
+        )
+
+
+def _as_stack(name: str, value: Any) -> np.ndarray:
+    """A list of d matrices as a (d, rows, cols) array; a single matrix means d = 1."""
+    try:
+        ndim = np.asarray(value, dtype=float).ndim
+    except (TypeError, ValueError):
+        raise ParameterError(
+            name, f"must be a list of equally shaped numeric matrices, got {value!r}", _SPEC
+        ) from None
+    arr = _as_array(name, value, 3 if ndim == 3 else 2)
+    return arr if arr.ndim == 3 else arr[None]
+
+
+@dataclass(frozen=True, eq=False)
+class ControlledDiffusion:
+    """A general controlled diffusion dx = b(x,u) dt + sigma(x,u) dW with reward r(x,u) (§2).
+
+    The callables are vectorised over leading axes: with x of shape (..., n) and u of shape
+    (..., m) they return b of shape (..., n), sigma of shape (..., n, d) and r of shape (...).
+
+    Attributes:
+        drift: b(x, u).
+        diffusion: sigma(x, u).
+        reward: r(x, u).
+        n, m, d: numbers of states, controls and Brownian motions.
+        rho: discount rate (> 0).
+        lam: temperature (> 0).
+    """
+
+    drift: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    diffusion: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    reward: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    n: int = 1
+    m: int = 1
+    d: int = 1
+    rho: float = 1.0
+    lam: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("drift", "diffusion", "reward"):
+            if not callable(getattr(self, name)):
+                raise ParameterError(name, "must be a callable f(x, u)", "Section 2")
+        for name in ("n", "m", "d"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ParameterError(name, f"must be a positive integer, got {v!r}", "Section 2")
+        object.__setattr__(
+            self, "rho", _positive_scalar("rho", self.rho, "the discounted objective (2.5)")
+        )
+        object.__setattr__(
+            self, "lam", _positive_scalar("lam", self.lam, "the objective (entropy_goal)")
+        )

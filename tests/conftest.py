@@ -1,0 +1,62 @@
+"""Shared problem generators. Every random draw comes from a fixed seed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exploratory import LQProblem
+
+
+def _sgn_uniform(rng, lo, hi):
+    return float(rng.choice([-1.0, 1.0]) * rng.uniform(lo, hi))
+
+
+def random_scalar_problem(rng: np.random.Generator) -> LQProblem:
+    """A scalar problem with every coefficient non-zero, Q != 0 and B + CD != 0, that meets
+    the seed's sufficient conditions (M > 0, N > 0, R^2 < MN, rho > 2A + C^2 + margin)."""
+    while True:
+        A = _sgn_uniform(rng, 0.05, 1.0)
+        B, C, D = (_sgn_uniform(rng, 0.1, 1.2) for _ in range(3))
+        if abs(B + C * D) < 0.05:
+            continue
+        M, N = rng.uniform(0.1, 2.0), rng.uniform(0.1, 2.0)
+        R = _sgn_uniform(rng, 0.05, 0.9) * np.sqrt(M * N)
+        P, Q = _sgn_uniform(rng, 0.1, 1.0), _sgn_uniform(rng, 0.1, 1.0)
+        rho = max(2 * A + C * C, 0.0) + rng.uniform(0.1, 2.0)
+        lam = rng.uniform(0.01, 1.0)
+        return LQProblem(A=A, B=B, C=C, D=D, M=M, R=R, N=N, P=P, Q=Q, rho=rho, lam=lam)
+
+
+def random_matrix_problem(
+    rng: np.random.Generator, n: int, m: int, d: int, unstable: bool = False
+) -> LQProblem:
+    """A matrix problem with N > 0 and M - R N^-1 R' > 0; ``unstable`` makes A's open loop
+    mean-square unstable at rate rho (so the solver must stabilise through the control)."""
+    rho = 1.0
+    A = rng.normal(size=(n, n)) * 0.4
+    shift = np.max(np.linalg.eigvals(A).real)
+    A = A - (shift + 0.3) * np.eye(n) if not unstable else A - (shift - 0.8) * np.eye(n)
+    B = rng.normal(size=(n, m))
+    C = rng.normal(size=(d, n, n)) * 0.25 / np.sqrt(d)
+    D = rng.normal(size=(d, n, m)) * 0.25 / np.sqrt(d)
+    G = rng.normal(size=(n, n))
+    M = G @ G.T / n + 0.2 * np.eye(n)
+    H = rng.normal(size=(m, m))
+    N = H @ H.T / m + 0.5 * np.eye(m)
+    R = rng.normal(size=(n, m)) * 0.1
+    P = rng.normal(size=n)
+    Q = rng.normal(size=m)
+    return LQProblem(A=A, B=B, C=C, D=D, M=M, R=R, N=N, P=P, Q=Q, rho=rho, lam=0.3)
+
+
+@pytest.fixture
+def scalar_problem() -> LQProblem:
+    return LQProblem(
+        A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2
+    )
+
+
+@pytest.fixture
+def matrix_problem() -> LQProblem:
+    return random_matrix_problem(np.random.default_rng(7), 3, 2, 2)

@@ -1,0 +1,118 @@
+"""The command line: solve, demo, and the exit-code-2 contract."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from exploratory import LinearGaussianPolicy, LQProblem, solve
+from exploratory.cli import DEMO_PROBLEM, main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_solve_json_keys_and_policy_file(tmp_path, capsys):
+    cfg = tmp_path / "p.json"
+    cfg.write_text(json.dumps(DEMO_PROBLEM))
+    code, out, _ = run(capsys, "solve", "--config", str(cfg), "--json")
+    assert code == 0
+    d = json.loads(out)
+    for key in ("k2", "k1", "k0", "mean_gain", "mean_offset", "covariance", "exploration_cost"):
+        assert key in d
+    assert set(d["classical"]) >= {"k2", "k1", "k0", "gain", "offset"}
+    sol = solve(LQProblem.from_dict(DEMO_PROBLEM))
+    assert d["k1"] == pytest.approx(sol.k1, rel=1e-15)
+    assert LinearGaussianPolicy.from_dict(d).mean(1.0) == pytest.approx(sol.policy.mean(1.0))
+
+
+def test_flags_alone_and_overriding_file(tmp_path, capsys):
+    flags = [f"--{k}={v}" for k, v in DEMO_PROBLEM.items()]
+    code, out, _ = run(capsys, "solve", *flags, "--json")
+    assert code == 0
+    cfg = tmp_path / "p.toml"
+    cfg.write_text("\n".join(f"{k} = {v}" for k, v in DEMO_PROBLEM.items()))
+    code, out2, _ = run(capsys, "solve", "--config", str(cfg), "--lam", "0.5", "--json")
+    assert code == 0
+    assert json.loads(out2)["covariance"] == pytest.approx(5 * json.loads(out)["covariance"])
+
+
+def test_matrix_config(tmp_path, capsys):
+    spec = dict(
+        A=[[-1.0, 0.2], [0.0, -0.5]],
+        B=[[1.0], [0.5]],
+        C=[[[0.1, 0.0], [0.0, 0.1]]],
+        D=[[[0.2], [0.1]]],
+        M=[[1.0, 0.0], [0.0, 1.0]],
+        R=[[0.0], [0.1]],
+        N=[[1.0]],
+        P=[0.1, 0.2],
+        Q=[0.3],
+        rho=1.0,
+        lam=0.2,
+    )
+    cfg = tmp_path / "m.json"
+    cfg.write_text(json.dumps(spec))
+    code, out, _ = run(capsys, "solve", "--config", str(cfg), "--json")
+    d = json.loads(out)
+    assert code == 0 and len(d["k2"]) == 2 and len(d["mean_gain"]) == 1
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["solve", "--A", "1"], "missing key"),
+        (["solve", "--config", "/nonexistent.json"], "cannot read"),
+        (
+            ["solve", *[f"--{k}={v}" for k, v in {**DEMO_PROBLEM, "rho": -1}.items()]],
+            "rho: must be > 0",
+        ),
+        (
+            [
+                "solve",
+                *[f"--{k}={v}" for k, v in {**DEMO_PROBLEM, "A": 3.0, "B": 0, "D": 0}.items()],
+            ],
+            "no root gives an admissible candidate",
+        ),
+    ],
+)
+def test_bad_input_exit_2_one_line(argv, fragment, capsys):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and fragment in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_bad_config_contents(tmp_path, capsys):
+    cfg = tmp_path / "p.json"
+    cfg.write_text(json.dumps({**DEMO_PROBLEM, "zeta": 1}))
+    code, _, err = run(capsys, "solve", "--config", str(cfg))
+    assert code == 2 and "zeta: unknown" in err
+    cfg.write_text("{not json")
+    code, _, err = run(capsys, "solve", "--config", str(cfg))
+    assert code == 2 and "not valid JSON" in err
+
+
+def test_subprocess_no_traceback():
+    r = subprocess.run(
+        [sys.executable, "-m", "exploratory.cli", "solve", "--A", "x"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_demo_runs_and_checks(capsys):
+    code, out, _ = run(capsys, "demo", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["checks"]["hjb_residual_max_relative"] < 1e-9
+    assert d["checks"]["moment_value_minus_closed_form_max"] < 1e-9
+    lo, hi = d["checks"]["exploration_cost_from_moments"]
+    assert lo == pytest.approx(0.05, abs=1e-10) and hi == pytest.approx(0.05, abs=1e-10)
+    code, out, _ = run(capsys, "demo")
+    assert code == 0 and "HJB residual" in out
