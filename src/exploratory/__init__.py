@@ -6,7 +6,13 @@ multi-dimensional generalisation. This module only re-exports.
 """
 
 from .errors import ExploratoryError, NotAdmissibleError, NotSolvableError, ParameterError
-from .evaluate import PolicyEvaluation, evaluate_policy, moment_system
+from .evaluate import (
+    PolicyEvaluation,
+    discrete_moments,
+    discrete_value,
+    evaluate_policy,
+    moment_system,
+)
 from .lq import (
     ClassicalSolution,
     ExploratorySolution,
@@ -48,6 +54,8 @@ __all__ = [
     "PolicyEvaluation",
     "evaluate_policy",
     "moment_system",
+    "discrete_value",
+    "discrete_moments",
     "ClassicalSolution",
     "ExploratorySolution",
     "K2Root",

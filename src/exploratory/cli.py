@@ -1,4 +1,4 @@
-"""Command line: ``exploratory solve | demo``.
+"""Command line: ``exploratory solve | simulate | demo``.
 
 Any bad input exits with code 2 and a one-line reason on stderr, never a traceback.
 """
@@ -14,9 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from ._progress import ProgressBar
 from .errors import ExploratoryError
 from .evaluate import evaluate_policy
 from .lq import ExploratorySolution, solve
+from .policy import LinearGaussianPolicy, Policy
 from .problem import LQ_KEYS, LQProblem
 
 #: The demo's built-in problem: every coefficient non-zero (Q != 0 and B + CD != 0, so the
@@ -191,6 +193,98 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_policy(arg: str, problem: LQProblem) -> Policy:
+    if arg == "optimal":
+        return solve(problem).policy
+    if arg == "classical":
+        return solve(problem).classical.policy
+    try:
+        with open(arg, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except OSError as e:
+        raise UsageError(f"--policy: cannot read {arg}: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise UsageError(f"--policy: {arg} is not valid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"--policy: {arg} must hold a JSON object")
+    pol = LinearGaussianPolicy.from_dict(data)
+    if (pol.n, pol.m) != (problem.n, problem.m) or pol.is_scalar != problem.is_scalar:
+        raise UsageError(
+            f"--policy: the policy is for n={pol.n}, m={pol.m}; the problem has n={problem.n}, "
+            f"m={problem.m}"
+        )
+    return pol
+
+
+def _parse_x0(text: str, problem: LQProblem) -> Any:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(
+            f"--x0: expected a number or comma-separated numbers, got {text!r}"
+        ) from None
+    if len(vals) != problem.n:
+        raise UsageError(f"--x0: the problem has n = {problem.n} states, got {len(vals)} values")
+    return vals[0] if problem.is_scalar else np.array(vals)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import mc_value
+
+    p = problem_from_args(args)
+    pol = _load_policy(args.policy, p)
+    x0 = _parse_x0(args.x0, p)
+    bar = ProgressBar("simulate", enabled=None if not args.json else False)
+    res = mc_value(
+        p,
+        pol,
+        x0,
+        paths=args.paths,
+        dt=args.dt,
+        horizon=args.horizon,
+        seed=args.seed,
+        mode=args.mode,
+        scheme=args.scheme,
+        antithetic=not args.no_antithetic,
+        threads=args.threads,
+        progress=bar,
+    )
+    if args.json:
+        print(json.dumps(res.to_dict(), indent=2))
+        return 0
+    rows = [
+        ("objective", res.objective),
+        ("value (MC)", f"{res.value:.8g}  +/- {res.stderr:.2g} (1 s.e.)"),
+        ("95% CI", f"[{res.ci[0]:.8g}, {res.ci[1]:.8g}]"),
+        ("exact V(x0)", "n/a" if res.exact is None else f"{res.exact:.8g}  (moment equations)"),
+        (
+            "E[estimator]",
+            "n/a"
+            if res.discrete_exact is None
+            else f"{res.discrete_exact:.8g}  (exact, same dt and scheme)",
+        ),
+        (
+            "truncation",
+            f"{res.truncation_error:.3g}  ({'exact' if res.truncation_exact else 'estimate'}"
+            f", T = {res.horizon:g})",
+        ),
+        (
+            "discretisation",
+            "n/a"
+            if res.discretisation_bias is None
+            else f"{res.discretisation_bias:.3g}  (dt = {res.dt:g}, {res.scheme})",
+        ),
+        (
+            "run",
+            f"{res.paths} paths x {res.steps} steps, mode {res.mode}, backend {res.backend}, "
+            f"{res.threads} threads, {res.seconds:.2f} s",
+        ),
+    ]
+    w = max(len(a) for a, _ in rows)
+    print("\n".join(f"{a:<{w}}  {b}" for a, b in rows))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="exploratory",
@@ -201,6 +295,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_problem_args(sp)
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.set_defaults(func=cmd_solve)
+    mp = sub.add_parser("simulate", help="Monte Carlo value of a policy, with error bars")
+    _add_problem_args(mp)
+    mp.add_argument("--x0", required=True, help="initial state (comma-separated for n > 1)")
+    mp.add_argument("--paths", type=int, default=100_000)
+    mp.add_argument("--dt", type=float, default=0.01)
+    mp.add_argument("--horizon", type=float, default=None, help="truncation horizon (12/rho)")
+    mp.add_argument("--seed", type=int, default=0)
+    mp.add_argument("--policy", default="optimal", help="optimal | classical | POLICY.json")
+    mp.add_argument("--mode", default="exploratory", choices=["exploratory", "sampled"])
+    mp.add_argument("--scheme", default="euler", choices=["euler", "milstein"])
+    mp.add_argument("--threads", type=int, default=None)
+    mp.add_argument("--no-antithetic", action="store_true", help="plain Monte Carlo")
+    mp.add_argument("--json", action="store_true", help="print one JSON object")
+    mp.set_defaults(func=cmd_simulate)
     dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")
     _add_problem_args(dp)
     dp.add_argument("--json", action="store_true", help="print the report as JSON")

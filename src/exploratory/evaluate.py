@@ -43,7 +43,13 @@ from .errors import NotAdmissibleError, ParameterError
 from .policy import DiracPolicy, LinearGaussianPolicy, Policy
 from .problem import LQProblem
 
-__all__ = ["PolicyEvaluation", "evaluate_policy", "moment_system"]
+__all__ = [
+    "PolicyEvaluation",
+    "evaluate_policy",
+    "moment_system",
+    "discrete_value",
+    "discrete_moments",
+]
 
 _REF = "admissibility conditions (iv)-(v) of Section 4"
 
@@ -259,3 +265,111 @@ def evaluate_policy(
         _system=sysm,
         _w=w,
     )
+
+
+def _discrete_step_matrix(
+    problem: LQProblem, policy: Policy, dt: float, scheme: str, mode: str
+) -> np.ndarray:
+    """F with E[z_{k+1}] = F E[z_k] for one step of the discretised SDE, z = (1, mu, vec S)."""
+    if scheme not in ("euler", "milstein"):
+        raise ParameterError("scheme", f"must be 'euler' or 'milstein', got {scheme!r}")
+    if mode not in ("exploratory", "sampled"):
+        raise ParameterError("mode", f"must be 'exploratory' or 'sampled', got {mode!r}")
+    if scheme == "milstein" and not problem.is_scalar:
+        raise ParameterError("scheme", "Milstein is implemented for scalar problems only")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ParameterError("dt", f"must be finite and > 0, got {dt}")
+    K, k, Sig, _ = _policy_parts(problem, policy)
+    p = problem
+    n = p.n
+    eye = np.eye(n)
+    Lam = eye + dt * (p.A + p.B @ K)
+    beta = dt * (p.B @ k)
+    dim = 1 + n + n * n
+    mu, S = slice(1, 1 + n), slice(1 + n, dim)
+    F = np.zeros((dim, dim))
+    F[0, 0] = 1.0
+    F[mu, 0] = beta
+    F[mu, mu] = Lam
+    F[S, S] = np.kron(Lam, Lam)
+    F[S, mu] = np.kron(Lam, beta[:, None]) + np.kron(beta[:, None], Lam)
+    const = np.outer(beta, beta)
+    for Cj, Dj in zip(p.C, p.D):
+        Cb = Cj + Dj @ K
+        dj = Dj @ k
+        F[S, S] += dt * np.kron(Cb, Cb)
+        F[S, mu] += dt * (np.kron(Cb, dj[:, None]) + np.kron(dj[:, None], Cb))
+        const += dt * (np.outer(dj, dj) + Dj @ Sig @ Dj.T)
+    if mode == "sampled":  # the sampled action adds B Sigma B' dt^2 to the drift's spread
+        const += dt * dt * (p.B @ Sig @ p.B.T)
+    if scheme == "milstein":  # scalar: + 1/2 c1 (c1 x + c2)(z^2 - 1) dt, E[(z^2-1)^2] = 2
+        c1 = float((p.C + p.D @ K)[0, 0, 0])
+        c2 = float((p.D @ k)[0, 0])
+        f = 0.5 * c1 * c1 * dt * dt
+        F[S, S] += f * c1 * c1
+        F[S, mu] += f * 2 * c1 * c2
+        const += f * c2 * c2
+    F[S, 0] = const.reshape(-1)
+    return F
+
+
+def discrete_value(
+    problem: LQProblem,
+    policy: Policy,
+    x: Any,
+    *,
+    dt: float,
+    steps: int,
+    scheme: str = "euler",
+    mode: str = "exploratory",
+) -> Any:
+    """The exact expectation of the Monte Carlo estimator of a linear-Gaussian policy's value.
+
+    The estimator is dt * sum_{k<steps} e^{-rho k dt} g(X_k), with g = r~ + lam H (left-point
+    rule), X_k following Euler-Maruyama (or, for scalar problems, Milstein) on the exploratory
+    SDE, or, with ``mode="sampled"``, the classical dynamics driven by actions drawn from the
+    policy (§2). The moments of the scheme obey E[z_{k+1}] = F E[z_k] exactly, so
+
+    .. math:: V_{dt,K}(x) = dt\\,l'(I - (\\gamma F)^K)(I - \\gamma F)^{-1} z_0,\\quad
+              \\gamma = e^{-\\rho dt}.
+
+    The difference from :meth:`PolicyEvaluation.value` at ``horizon = steps * dt`` is the
+    scheme's discretisation bias, O(dt) (weak order 1 of both schemes, plus the left-point rule).
+    """
+    F = _discrete_step_matrix(problem, policy, dt, scheme, mode)
+    sysm = moment_system(problem, policy)
+    gF = np.exp(-problem.rho * dt) * F
+    dim = F.shape[0]
+    FK = np.linalg.matrix_power(gF, int(steps))
+    try:
+        w = dt * np.linalg.solve((np.eye(dim) - gF).T, (np.eye(dim) - FK).T @ sysm.ell)
+    except np.linalg.LinAlgError:  # gamma F has an eigenvalue 1: sum the series directly
+        w, acc = np.zeros(dim), sysm.ell.copy()
+        for _ in range(int(steps)):
+            w += dt * acc
+            acc = gF.T @ acc
+    out = sysm.z0(_state_array(problem, x)) @ w
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def discrete_moments(
+    problem: LQProblem,
+    policy: Policy,
+    x: Any,
+    *,
+    dt: float,
+    steps: int,
+    scheme: str = "euler",
+    mode: str = "exploratory",
+) -> tuple[Any, Any]:
+    """Exact (E[X_K], E[X_K X_K']) of the discretised scheme after ``steps`` steps of ``dt``
+    (Euler or scalar Milstein; exploratory or sampled mode), by iterating E[z_{k+1}] = F E[z_k].
+    Floats for a scalar problem."""
+    F = _discrete_step_matrix(problem, policy, dt, scheme, mode)
+    sysm = moment_system(problem, policy)
+    z = np.linalg.matrix_power(F, int(steps)) @ sysm.z0(_state_array(problem, x))
+    n = problem.n
+    mean, second = z[1 : 1 + n], z[1 + n :].reshape(n, n)
+    if problem.is_scalar:
+        return float(mean[0]), float(second[0, 0])
+    return mean, second

@@ -98,18 +98,32 @@ def _lq_closed_form(model: Model, policy: Policy) -> bool:
     return isinstance(model, LQProblem) and isinstance(policy, _GAUSSIAN)
 
 
+def _drift_arr(model: Model, policy: Policy, xs: np.ndarray, order: int = 20) -> np.ndarray:
+    if _lq_closed_form(model, policy):
+        return xs @ model.A.T + policy._mean(xs) @ model.B.T
+    diff = model.as_diffusion() if isinstance(model, LQProblem) else model
+    u, w = _quadrature(model, policy, xs, order)
+    X = np.broadcast_to(xs, u.shape[:-1] + xs.shape[-1:])
+    return np.einsum("q...,q...i->...i", w, diff.drift(X, u))
+
+
 def exploratory_drift(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
     """b~(x, pi) = int b(x, u) pi(u; x) du (eq. (drift)); shape (..., n), float for scalar."""
-    xs = _states(model, policy, x)
+    return policy._vec_out(_drift_arr(model, policy, _states(model, policy, x), order))
+
+
+def _diffusion_sq_arr(model: Model, policy: Policy, xs: np.ndarray, order: int = 20) -> np.ndarray:
     if _lq_closed_form(model, policy):
-        out = xs @ model.A.T + policy._mean(xs) @ model.B.T
-    else:
-        diff = model.as_diffusion() if isinstance(model, LQProblem) else model
-        u, w = _quadrature(model, policy, xs, order)
-        out = np.einsum(
-            "q...,q...i->...i", w, diff.drift(np.broadcast_to(xs, u.shape[:-1] + xs.shape[-1:]), u)
+        mu = policy._mean(xs)
+        cov = policy._cov(xs)
+        cols = np.einsum("jab,...b->...aj", model.C, xs) + np.einsum("jab,...b->...aj", model.D, mu)
+        return np.einsum("...aj,...bj->...ab", cols, cols) + np.einsum(
+            "jai,...ik,jbk->...ab", model.D, cov, model.D
         )
-    return policy._vec_out(out)
+    diff = model.as_diffusion() if isinstance(model, LQProblem) else model
+    u, w = _quadrature(model, policy, xs, order)
+    sig = diff.diffusion(np.broadcast_to(xs, u.shape[:-1] + xs.shape[-1:]), u)
+    return np.einsum("q...,q...aj,q...bj->...ab", w, sig, sig)
 
 
 def exploratory_diffusion_sq(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
@@ -117,20 +131,7 @@ def exploratory_diffusion_sq(model: Model, policy: Policy, x: Any, *, order: int
 
     Shape (..., n, n); for a scalar problem the float sigma~^2 of eq. (LQ_dynamics).
     """
-    xs = _states(model, policy, x)
-    if _lq_closed_form(model, policy):
-        mu = policy._mean(xs)
-        cov = policy._cov(xs)
-        cols = np.einsum("jab,...b->...aj", model.C, xs) + np.einsum("jab,...b->...aj", model.D, mu)
-        out = np.einsum("...aj,...bj->...ab", cols, cols) + np.einsum(
-            "jai,...ik,jbk->...ab", model.D, cov, model.D
-        )
-    else:
-        diff = model.as_diffusion() if isinstance(model, LQProblem) else model
-        u, w = _quadrature(model, policy, xs, order)
-        sig = diff.diffusion(np.broadcast_to(xs, u.shape[:-1] + xs.shape[-1:]), u)
-        out = np.einsum("q...,q...aj,q...bj->...ab", w, sig, sig)
-    return policy._mat_out(out)
+    return policy._mat_out(_diffusion_sq_arr(model, policy, _states(model, policy, x), order))
 
 
 def exploratory_volatility(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
@@ -159,19 +160,20 @@ def exploratory_volatility(model: Model, policy: Policy, x: Any, *, order: int =
     return float(root[..., 0, 0]) if np.ndim(x) == 0 and xs.shape[-1] == 1 else root
 
 
-def exploratory_reward(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
-    """r~(x, pi) = int r(x, u) pi(u; x) du (eq. (reward)); the entropy bonus is separate."""
-    xs = _states(model, policy, x)
+def _reward_arr(model: Model, policy: Policy, xs: np.ndarray, order: int = 20) -> np.ndarray:
     if _lq_closed_form(model, policy):
         mu = policy._mean(xs)
         cov = policy._cov(xs)
-        out = model.reward(xs, mu) - 0.5 * np.einsum("ij,...ji->...", model.N, cov)
-    else:
-        diff = model.as_diffusion() if isinstance(model, LQProblem) else model
-        u, w = _quadrature(model, policy, xs, order)
-        out = np.einsum(
-            "q...,q...->...", w, diff.reward(np.broadcast_to(xs, u.shape[:-1] + xs.shape[-1:]), u)
-        )
+        return model.reward(xs, mu) - 0.5 * np.einsum("ij,...ji->...", model.N, cov)
+    diff = model.as_diffusion() if isinstance(model, LQProblem) else model
+    u, w = _quadrature(model, policy, xs, order)
+    X = np.broadcast_to(xs, u.shape[:-1] + xs.shape[-1:])
+    return np.einsum("q...,q...->...", w, diff.reward(X, u))
+
+
+def exploratory_reward(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
+    """r~(x, pi) = int r(x, u) pi(u; x) du (eq. (reward)); the entropy bonus is separate."""
+    out = _reward_arr(model, policy, _states(model, policy, x), order)
     return float(out) if np.ndim(out) == 0 else out
 
 

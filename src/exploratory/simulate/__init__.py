@@ -1,0 +1,29 @@
+"""Simulation and Monte Carlo policy evaluation (issue 3): schemes, the exploratory and the
+sampled-action dynamics of §2, exact reference solutions, and the Monte Carlo value."""
+
+from .exact import (
+    doss_sussmann_solution,
+    gbm_solution,
+    linear_sde_solution,
+    ou_solution,
+)
+from .generic import ExploratorySDE, exploratory_sde, simulate_block
+from .montecarlo import MCValue, mc_value, seed_sequence
+from .schemes import EulerMaruyama, Milstein, Scheme, get_scheme
+
+__all__ = [
+    "doss_sussmann_solution",
+    "gbm_solution",
+    "linear_sde_solution",
+    "ou_solution",
+    "ExploratorySDE",
+    "exploratory_sde",
+    "simulate_block",
+    "MCValue",
+    "mc_value",
+    "seed_sequence",
+    "EulerMaruyama",
+    "Milstein",
+    "Scheme",
+    "get_scheme",
+]

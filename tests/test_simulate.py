@@ -1,0 +1,340 @@
+"""Simulation and Monte Carlo (issue 3). Fixed seeds; tolerances are 4 standard errors, and
+orders are fitted slopes compared with theory."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import random_matrix_problem
+
+from exploratory import (
+    DiracPolicy,
+    GaussianPolicy,
+    LQProblem,
+    ParameterError,
+    discrete_moments,
+    discrete_value,
+    evaluate_policy,
+    optimal_state_sde,
+    solve,
+)
+from exploratory.simulate import (
+    doss_sussmann_solution,
+    exploratory_sde,
+    gbm_solution,
+    get_scheme,
+    linear_sde_solution,
+    mc_value,
+)
+from exploratory.simulate.kernels import HAVE_NUMBA
+
+P4 = dict(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2)
+
+
+def brownian(rng, T, K, paths):
+    t = np.linspace(0.0, T, K + 1)
+    dW = rng.standard_normal((K, paths)) * np.sqrt(T / K)
+    return t, np.concatenate([np.zeros((1, paths)), np.cumsum(dW, axis=0)])
+
+
+def run_scheme(scheme, sde, x0, W, T, level):
+    """Drive the scheme with the fine path W summed to 2^level coarse steps (common numbers)."""
+    K = W.shape[0] - 1
+    stride = K // 2**level
+    dt = T / 2**level
+    x = np.full((W.shape[1], 1), x0)
+    for i in range(2**level):
+        dW = (W[(i + 1) * stride] - W[i * stride])[:, None]
+        x = scheme.step(x, dt, dW, sde.drift, sde.diffusion, sde.diffusion_dx)
+    return x[:, 0]
+
+
+def fit_order(levels, errs, T):
+    dts = T / 2.0 ** np.asarray(levels)
+    return np.polyfit(np.log(dts), np.log(errs), 1)[0]
+
+
+@pytest.mark.parametrize(
+    "scheme, noise, order",
+    [
+        ("euler", "multiplicative", 0.5),
+        ("milstein", "multiplicative", 1.0),
+        ("euler", "additive", 1.0),
+    ],
+)
+def test_strong_order(scheme, noise, order):
+    """Strong error E|X_T - X^h_T| against exact solutions; slope within 0.25 of theory."""
+    rng = np.random.default_rng(11)
+    T, x0 = 1.0, 1.0
+    if noise == "multiplicative":  # Theorem 2 with D = Q = 0: dX = A X dt + |C| X dW (x > 0)
+        p = LQProblem(
+            A=0.4, B=1.0, C=0.8, D=0.0, M=0.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1
+        )
+    else:  # Theorem 2 with C = 0: additive noise (Appendix A)
+        p = LQProblem(
+            A=-0.7, B=1.0, C=0.0, D=0.8, M=0.0, R=0.0, N=1.0, P=0.0, Q=0.5, rho=1.0, lam=0.3
+        )
+    sol = solve(p)
+    sde = exploratory_sde(p, sol.policy)
+    t, W = brownian(rng, T, 2**12, 4000)
+    if noise == "multiplicative":
+        exact = gbm_solution(x0, 0.4, 0.8, t, W)[-1]
+    else:
+        o = optimal_state_sde(sol)
+        exact = linear_sde_solution(
+            x0, o.A_tilde, o.B_tilde, 0.0, math.sqrt(o.D_tilde + o.C2_tilde**2), t, W
+        )[-1]
+    levels = [3, 4, 5, 6, 7]
+    errs = [
+        np.mean(np.abs(run_scheme(get_scheme(scheme), sde, x0, W, T, lv) - exact)) for lv in levels
+    ]
+    assert abs(fit_order(levels, errs, T) - order) < 0.25
+    assert get_scheme(scheme).strong_order == (0.5 if scheme == "euler" else 1.0)
+
+
+def test_weak_order_euler_common_random_numbers():
+    """Weak error of E[X_T] and E[X_T^2] under Theorem 4's optimal policy; the reference is the
+    exact moment ODE. Common random numbers make the Monte Carlo error far below the bias."""
+    p = LQProblem(**P4)
+    sol = solve(p)
+    sde = exploratory_sde(p, sol.policy)
+    ev = evaluate_policy(p, sol.policy)
+    T, x0 = 1.0, 1.5
+    m1, m2 = ev.moments(x0, T)
+    rng = np.random.default_rng(5)
+    t, W = brownian(rng, T, 2**8, 200_000)
+    levels = [1, 2, 3, 4]
+    e1, e2 = [], []
+    for lv in levels:
+        xT = run_scheme(get_scheme("euler"), sde, x0, W, T, lv)
+        e1.append(abs(xT.mean() - m1))
+        e2.append(abs((xT**2).mean() - m2))
+    assert abs(fit_order(levels, e1, T) - 1.0) < 0.3
+    assert abs(fit_order(levels, e2, T) - 1.0) < 0.3
+    # and the exact discrete moments of the scheme have slope 1 too (no Monte Carlo at all)
+    d1 = [
+        abs(discrete_moments(p, sol.policy, x0, dt=T / 2**lv, steps=2**lv)[0] - m1) for lv in levels
+    ]
+    assert abs(fit_order(levels, d1, T) - 1.0) < 0.1
+
+
+def test_linear_sde_reference_accuracy():
+    """The Riemann integrals of the exact linear-SDE solution converge at order 1 in L^2."""
+    rng = np.random.default_rng(2)
+    t, W = brownian(rng, 1.0, 2**12, 500)
+    ref = linear_sde_solution(0.7, -0.5, 0.3, 0.6, 0.4, t, W)[-1]
+    errs = []
+    for lv in (6, 7, 8, 9):
+        s = 2**12 // 2**lv
+        errs.append(
+            np.sqrt(
+                np.mean(
+                    (linear_sde_solution(0.7, -0.5, 0.3, 0.6, 0.4, t[::s], W[::s])[-1] - ref) ** 2
+                )
+            )
+        )
+    assert abs(fit_order([6, 7, 8, 9], errs, 1.0) - 1.0) < 0.3
+    # the solution's moments are the exact ones: E X_T vs the mean ODE
+    mean_exact = (0.7 + 0.3 / -0.5) * math.exp(-0.5) - 0.3 / -0.5
+    big_t, big_W = brownian(np.random.default_rng(3), 1.0, 2**7, 40_000)
+    X = linear_sde_solution(0.7, -0.5, 0.3, 0.6, 0.4, big_t, big_W)[-1]
+    assert abs(X.mean() - mean_exact) < 4 * X.std() / math.sqrt(X.size) + 1e-3
+
+
+def test_doss_sussmann_remark_5():
+    """Remark 5's representation (re-derived) agrees with a fine Milstein path, and F solves
+    dF/dz = sigma(F); its error falls with the grid (order ~1)."""
+    p = LQProblem(**P4)
+    o = optimal_state_sde(solve(p))
+    rng = np.random.default_rng(4)
+    t, W = brownian(rng, 1.0, 2**13, 300)
+    sde = exploratory_sde(p, solve(p).policy)
+    x0 = 0.8
+    fine = run_scheme(get_scheme("milstein"), sde, x0, W, 1.0, 13)
+    errs = []
+    for lv in (5, 6, 7, 8):
+        s = 2**13 // 2**lv
+        ds = doss_sussmann_solution(
+            x0, o.A_tilde, o.B_tilde, o.C1_tilde, o.C2_tilde, o.D_tilde, t[::s], W[::s]
+        )
+        errs.append(np.sqrt(np.mean((ds[-1] - fine) ** 2)))
+    assert errs[-1] < 2e-3
+    assert abs(fit_order([5, 6, 7, 8], errs, 1.0) - 1.0) < 0.35
+
+
+def test_mc_value_of_optimal_policy_scalar():
+    p = LQProblem(**P4)
+    sol = solve(p)
+    r = mc_value(p, sol.policy, 1.0, paths=40_000, dt=0.01, seed=1)
+    assert r.exact == pytest.approx(sol.value(1.0), abs=1e-12)
+    assert abs(r.value - r.discrete_exact) < 4 * r.stderr  # the simulator is right
+    # and V is recovered up to the stated bias and truncation, which are O(dt) and O(e^{-rho T})
+    assert abs(r.value - r.exact) < 4 * r.stderr + abs(r.discretisation_bias) + abs(
+        r.truncation_error
+    )
+    assert abs(r.discretisation_bias) < 0.01 and abs(r.truncation_error) < 1e-4
+    lo, hi = r.ci
+    assert lo < r.value < hi and hi - lo == pytest.approx(2 * 1.96 * r.stderr)
+
+
+@pytest.mark.parametrize("mode", ["exploratory", "sampled"])
+def test_mc_value_matrix_problem(mode):
+    p = random_matrix_problem(np.random.default_rng(7), 3, 2, 2)
+    sol = solve(p)
+    x0 = np.array([0.5, -1.0, 0.3])
+    r = mc_value(p, sol.policy, x0, paths=20_000, dt=0.02, seed=3, mode=mode)
+    assert abs(r.value - r.discrete_exact) < 4 * r.stderr
+    assert abs(r.value - sol.value(x0)) < 4 * r.stderr + abs(r.discretisation_bias) + abs(
+        r.truncation_error
+    )
+
+
+@pytest.mark.parametrize("backend", ["numpy"] + (["numba"] if HAVE_NUMBA else []))
+def test_sampled_mode_matches_exploratory_up_to_dt_floor(backend):
+    """§2: the sampled-action copies' moments at T match the exploratory SDE's, up to Monte Carlo
+    error and an O(dt) floor; the floor (exact, from the discrete moments) halves with dt."""
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+    T, x0 = 2.0, 1.2
+    floors = []
+    for dt in (0.04, 0.02, 0.01):
+        steps = int(round(T / dt))
+        e1, e2 = discrete_moments(p, pol, x0, dt=dt, steps=steps)
+        s1, s2 = discrete_moments(p, pol, x0, dt=dt, steps=steps, mode="sampled")
+        floors.append(abs(s2 - e2) + abs(s1 - e1))
+    assert floors[0] / floors[1] == pytest.approx(2.0, rel=0.1)
+    assert floors[1] / floors[2] == pytest.approx(2.0, rel=0.1)
+    dt = 0.02
+    steps = int(round(T / dt))
+    r = mc_value(
+        p, pol, x0, paths=40_000, dt=dt, horizon=T, seed=9, mode="sampled", backend=backend
+    )
+    e1, e2 = discrete_moments(p, pol, x0, dt=dt, steps=steps)
+    floor = floors[1]
+    assert abs(r.terminal_mean - e1) < 4 * r.terminal_mean_se + floor
+    assert abs(r.terminal_second - e2) < 4 * r.terminal_second_se + floor
+    s1, s2 = discrete_moments(p, pol, x0, dt=dt, steps=steps, mode="sampled")
+    assert abs(r.terminal_second - s2) < 4 * r.terminal_second_se  # exactly its own scheme
+
+
+def test_more_paths_shrink_only_the_mc_error():
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+    small = mc_value(p, pol, 1.0, paths=4_000, dt=0.05, seed=2, mode="sampled")
+    big = mc_value(p, pol, 1.0, paths=64_000, dt=0.05, seed=2, mode="sampled")
+    assert big.stderr < small.stderr / 3
+    assert big.discretisation_bias == small.discretisation_bias  # the floor does not move
+
+
+def test_exploration_cost_recovered_by_simulation():
+    """Theorem 8: V^cl - (V - entropy part) = lam/(2 rho), from two Monte Carlo runs."""
+    p = LQProblem(**P4)
+    sol = solve(p)
+    dt, x0 = 0.01, 0.7
+    cl = mc_value(p, sol.classical.policy, x0, paths=40_000, dt=dt, seed=4)
+    ex = mc_value(p, sol.policy, x0, paths=40_000, dt=dt, seed=4)
+    assert cl.objective == "classical (entropy-free)" and cl.exact == pytest.approx(
+        sol.classical.value(x0)
+    )
+    gamma = math.exp(-p.rho * dt)
+    entropy_part = p.lam * float(sol.policy.entropy(0.0)) * dt * (1 - gamma**ex.steps) / (1 - gamma)
+    cost = cl.value - (ex.value - entropy_part)
+    se = math.hypot(cl.stderr, ex.stderr)
+    expected_discrete = cl.discrete_exact - (ex.discrete_exact - entropy_part)
+    assert abs(cost - expected_discrete) < 4 * se
+    assert abs(cost - p.lam / (2 * p.rho)) < 4 * se + abs(expected_discrete - p.lam / (2 * p.rho))
+    assert abs(expected_discrete - p.lam / (2 * p.rho)) < 2e-3  # O(dt)
+
+
+@pytest.mark.parametrize("backend", ["numpy"] + (["numba"] if HAVE_NUMBA else []))
+def test_bitwise_identical_across_threads(backend):
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+    kw = dict(paths=6_000, dt=0.05, horizon=3.0, seed=12, block_size=1000, backend=backend)
+    a = mc_value(p, pol, 1.0, threads=1, **kw)
+    b = mc_value(p, pol, 1.0, threads=2, **kw)
+    c = mc_value(p, pol, 1.0, threads=3, **kw)
+    assert a.value == b.value == c.value and a.stderr == b.stderr == c.stderr
+    assert a.terminal_second == b.terminal_second
+    d = mc_value(
+        p,
+        pol,
+        1.0,
+        threads=2,
+        seed=np.random.SeedSequence(12),
+        **{k: v for k, v in kw.items() if k != "seed"},
+    )
+    assert d.value == a.value
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the tabulated kernel needs numba")
+def test_control_variate_on_a_policy_without_exact_value():
+    """A state-dependent mean and variance: no closed-form value. The control variate (the
+    optimal linear-Gaussian policy on the same normals, with its exact *discrete* expectation)
+    must agree with the plain estimate and cut the variance by a large factor."""
+    p = LQProblem(**P4)
+    sol = solve(p)
+    K, k = sol.policy.mean_gain[0, 0], sol.policy.mean_offset[0]
+    phi = sol.policy.covariance[0, 0]
+    pol = GaussianPolicy(
+        lambda x: K * x + k + 0.2 * np.sin(x), lambda x: (phi * (1 + 0.5 * np.tanh(x)))[..., None]
+    )
+    plain = mc_value(p, pol, 1.0, paths=20_000, dt=0.01, seed=1)
+    cv = mc_value(p, pol, 1.0, paths=20_000, dt=0.01, seed=2, control_variate="auto")
+    assert cv.variance_reduction > 50
+    assert abs(plain.value - cv.value) < 4 * math.hypot(plain.stderr, cv.stderr)
+    assert plain.exact is None and not plain.truncation_exact
+    assert plain.interpolation_error < 1e-6
+    # the same kernel on a linear policy written as a GaussianPolicy recovers its exact value
+    lin = GaussianPolicy(lambda x: K * x + k, lambda x: np.full(x.shape, phi)[..., None])
+    r = mc_value(p, lin, 1.0, paths=20_000, dt=0.01, seed=3)
+    ed = discrete_value(p, sol.policy, 1.0, dt=0.01, steps=r.steps)
+    assert abs(r.value - ed) < 4 * r.stderr + 10 * r.interpolation_error
+
+
+def test_numpy_route_for_a_general_policy():
+    p = LQProblem(**P4)
+    sol = solve(p)
+    K, k = sol.policy.mean_gain[0, 0], sol.policy.mean_offset[0]
+    phi = sol.policy.covariance[0, 0]
+    lin = GaussianPolicy(lambda x: K * x + k, lambda x: np.full(x.shape, phi)[..., None])
+    r = mc_value(p, lin, 1.0, paths=8_000, dt=0.02, horizon=6.0, seed=3, backend="numpy")
+    ed = discrete_value(p, sol.policy, 1.0, dt=0.02, steps=r.steps)
+    assert r.backend == "numpy" and abs(r.value - ed) < 4 * r.stderr
+
+
+def test_dirac_policy_is_classical():
+    p = LQProblem(**P4)
+    sol = solve(p)
+    r = mc_value(
+        p, DiracPolicy(sol.classical.gain, sol.classical.offset), -0.5, paths=4_000, dt=0.05, seed=1
+    )
+    assert r.objective == "classical (entropy-free)"
+    assert r.exact == pytest.approx(sol.classical.value(-0.5), abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        (dict(paths=1), "paths"),
+        (dict(dt=0.0), "dt"),
+        (dict(horizon=-1.0), "horizon"),
+        (dict(mode="other"), "mode"),
+        (dict(scheme="rk4"), "scheme"),
+        (dict(mode="sampled", scheme="milstein"), "scheme"),
+        (dict(block_size=3), "block_size"),
+        (dict(seed="x"), "seed"),
+    ],
+)
+def test_bad_arguments_named(kwargs, fragment):
+    p = LQProblem(**P4)
+    with pytest.raises(ParameterError, match=fragment):
+        mc_value(p, solve(p).policy, 1.0, **{"paths": 100, **kwargs})
+
+
+def test_bad_x0_named():
+    p = LQProblem(**P4)
+    with pytest.raises(ParameterError, match="x0"):
+        mc_value(p, solve(p).policy, [1.0, 2.0], paths=10)
