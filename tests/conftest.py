@@ -31,23 +31,8 @@ def random_scalar_problem(rng: np.random.Generator) -> LQProblem:
 def random_matrix_problem(
     rng: np.random.Generator, n: int, m: int, d: int, unstable: bool = False
 ) -> LQProblem:
-    """A matrix problem with N > 0 and M - R N^-1 R' > 0; ``unstable`` makes A's open loop
-    mean-square unstable at rate rho (so the solver must stabilise through the control)."""
-    rho = 1.0
-    A = rng.normal(size=(n, n)) * 0.4
-    shift = np.max(np.linalg.eigvals(A).real)
-    A = A - (shift + 0.3) * np.eye(n) if not unstable else A - (shift - 0.8) * np.eye(n)
-    B = rng.normal(size=(n, m))
-    C = rng.normal(size=(d, n, n)) * 0.25 / np.sqrt(d)
-    D = rng.normal(size=(d, n, m)) * 0.25 / np.sqrt(d)
-    G = rng.normal(size=(n, n))
-    M = G @ G.T / n + 0.2 * np.eye(n)
-    H = rng.normal(size=(m, m))
-    N = H @ H.T / m + 0.5 * np.eye(m)
-    R = rng.normal(size=(n, m)) * 0.1
-    P = rng.normal(size=n)
-    Q = rng.normal(size=m)
-    return LQProblem(A=A, B=B, C=C, D=D, M=M, R=R, N=N, P=P, Q=Q, rho=rho, lam=0.3)
+    """A matrix problem with N > 0 and M - R N^-1 R' > 0 (see LQProblem.random)."""
+    return LQProblem.random(n, m, d, seed=rng, unstable=unstable)
 
 
 @pytest.fixture

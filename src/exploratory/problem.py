@@ -240,6 +240,40 @@ class LQProblem:
             )
         return cls(**{k: spec[k] for k in LQ_KEYS})
 
+    @classmethod
+    def random(
+        cls,
+        n: int,
+        m: int,
+        d: int,
+        *,
+        seed: int | np.random.SeedSequence | np.random.Generator | None = None,
+        unstable: bool = False,
+        lam: float = 0.3,
+    ) -> LQProblem:
+        """A random matrix problem with N > 0 and M - R N^{-1} R' > 0 (rho = 1).
+
+        With ``unstable`` the open loop is mean-square unstable at rate rho, so only the control
+        can stabilise it. The noise loadings scale as 0.25/sqrt(d). Such problems are usually,
+        but not always, solvable: with large noise a single control may be unable to stabilise
+        the state. Used by the tests and benchmarks.
+        """
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        A = rng.normal(size=(n, n)) * 0.4
+        shift = np.max(np.linalg.eigvals(A).real)
+        A = A - (shift - 0.8 if unstable else shift + 0.3) * np.eye(n)
+        B = rng.normal(size=(n, m))
+        C = rng.normal(size=(d, n, n)) * 0.25 / np.sqrt(d)
+        D = rng.normal(size=(d, n, m)) * 0.25 / np.sqrt(d)
+        G = rng.normal(size=(n, n))
+        M = G @ G.T / n + 0.2 * np.eye(n)
+        H = rng.normal(size=(m, m))
+        N = H @ H.T / m + 0.5 * np.eye(m)
+        R = rng.normal(size=(n, m)) * 0.1
+        P = rng.normal(size=n)
+        Q = rng.normal(size=m)
+        return cls(A=A, B=B, C=C, D=D, M=M, R=R, N=N, P=P, Q=Q, rho=1.0, lam=lam)
+
     def to_dict(self) -> dict[str, Any]:
         """The specification as plain Python numbers and lists (JSON-ready)."""
         out: dict[str, Any] = {}
