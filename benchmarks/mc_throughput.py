@@ -34,10 +34,9 @@ import numpy as np
 
 import exploratory
 from exploratory import GaussianPolicy, LQProblem, solve
+from exploratory.examples import ANCHORS as ANCHOR  # noqa: E402
 from exploratory.simulate import mc_value
 from exploratory.simulate.kernels import HAVE_NUMBA
-
-ANCHOR = dict(A=-0.5, B=1.0, C=0.2, D=0.3, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
 
 
 def timed(f, repeats):

@@ -116,3 +116,96 @@ def test_demo_runs_and_checks(capsys):
     assert lo == pytest.approx(0.05, abs=1e-10) and hi == pytest.approx(0.05, abs=1e-10)
     code, out, _ = run(capsys, "demo")
     assert code == 0 and "HJB residual" in out
+
+
+def test_hjb_cli_three_config_forms(tmp_path, capsys):
+    lq = tmp_path / "lq.json"
+    lq.write_text(json.dumps(DEMO_PROBLEM))
+    code, out, _ = run(
+        capsys, "hjb", "--config", str(lq), "--domain", "-6", "6", "--points", "1601", "--json"
+    )
+    d = json.loads(out)
+    assert code == 0 and {"x", "value", "mean", "variance"} <= set(d)
+    sol = solve(LQProblem.from_dict(DEMO_PROBLEM))
+    import numpy as np
+
+    x = np.array(d["x"])
+    inner = np.abs(x) <= 3
+    assert np.max(np.abs(np.array(d["value"]) - sol.value(x))[inner]) < 1e-6
+    r1 = tmp_path / "r1.toml"
+    r1.write_text(
+        "A = [0, -0.5, 0, -0.05]\nB = 1\nC = [0, 0.2]\nD = 0.3\nr2 = [-0.5, 0, -0.1]\n"
+        "r1 = [0, -0.1]\nr0 = [0, 0, -0.5]\nrho = 1\nlam = 0.1\n"
+    )
+    code, out, _ = run(capsys, "hjb", "--config", str(r1), "--domain", "-5", "5", "--points", "401")
+    assert code == 0 and "gaussian Hamiltonian" in out
+    q = tmp_path / "q.json"
+    q.write_text(
+        json.dumps(
+            {
+                "drift": [[0, 1], [-1]],
+                "diffusion": [[0.3]],
+                "reward": [[0, 0, -0.25, 0, -0.25], [0, 0.3], [-0.5]],
+                "U": [-3, 3],
+                "rho": 1,
+                "lam": 0.5,
+            }
+        )
+    )
+    code, out, _ = run(
+        capsys, "hjb", "--config", str(q), "--domain", "-4", "4", "--points", "201", "--json"
+    )
+    assert code == 0 and json.loads(out)["hamiltonian"] == "quadrature"
+
+
+@pytest.mark.parametrize(
+    "content, argv, fragment",
+    [
+        (
+            {"drift": [[0, 1]], "diffusion": [[0.3]], "reward": [[0, 0, -1]], "rho": 1, "lam": 1},
+            ["--domain", "-1", "1"],
+            "control set 'U'",
+        ),
+        (
+            {
+                "A": 0,
+                "B": 1,
+                "C": 0,
+                "D": 0.3,
+                "r2": 0.5,
+                "r1": 0,
+                "r0": [0, 0, -1],
+                "rho": 1,
+                "lam": 1,
+            },
+            ["--domain", "-1", "1", "--points", "101"],
+            "r2 + D^2 v''/2",
+        ),
+        (
+            {
+                "A": 0,
+                "B": 1,
+                "C": 0,
+                "D": 0.3,
+                "r2": -0.5,
+                "r1": 0,
+                "r0": 0,
+                "rho": 1,
+                "lam": 1,
+                "x": 2,
+            },
+            ["--domain", "-1", "1"],
+            "x: unknown",
+        ),
+        (
+            {"A": 0, "B": 1, "C": 0, "D": 0.3, "r2": -0.5, "r1": 0, "r0": 0, "rho": 1, "lam": 1},
+            ["--domain", "1", "-1"],
+            "domain",
+        ),
+    ],
+)
+def test_hjb_cli_errors(tmp_path, capsys, content, argv, fragment):
+    f = tmp_path / "c.json"
+    f.write_text(json.dumps(content))
+    code, _, err = run(capsys, "hjb", "--config", str(f), *argv)
+    assert code == 2 and fragment in err and "Traceback" not in err

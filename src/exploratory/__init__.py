@@ -13,6 +13,7 @@ from .evaluate import (
     evaluate_policy,
     moment_system,
 )
+from .hjb import HJBSolution, solve_hjb
 from .lq import (
     ClassicalSolution,
     ExploratorySolution,
@@ -32,7 +33,13 @@ from .lq import (
     vanishing_exploration,
 )
 from .policy import DiracPolicy, GaussianPolicy, GridPolicy, LinearGaussianPolicy, Policy
-from .problem import LQ_KEYS, ControlledDiffusion, LQProblem
+from .problem import (
+    LQ_KEYS,
+    ControlledDiffusion,
+    ControlLQProblem,
+    LQProblem,
+    diffusion_from_polynomials,
+)
 from .relaxed import (
     LQHamiltonian,
     exploratory_diffusion_sq,
@@ -78,6 +85,10 @@ __all__ = [
     "LinearGaussianPolicy",
     "Policy",
     "LQ_KEYS",
+    "ControlLQProblem",
+    "diffusion_from_polynomials",
+    "HJBSolution",
+    "solve_hjb",
     "ControlledDiffusion",
     "LQProblem",
     "LQHamiltonian",

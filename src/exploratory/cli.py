@@ -1,4 +1,4 @@
-"""Command line: ``exploratory solve | simulate | demo``.
+"""Command line: ``exploratory solve | simulate | hjb | demo``.
 
 Any bad input exits with code 2 and a one-line reason on stderr, never a traceback.
 """
@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,25 +18,12 @@ import numpy as np
 from ._progress import ProgressBar
 from .errors import ExploratoryError
 from .evaluate import evaluate_policy
+from .examples import DEMO
 from .lq import ExploratorySolution, solve
 from .policy import LinearGaussianPolicy, Policy
 from .problem import LQ_KEYS, LQProblem
 
-#: The demo's built-in problem: every coefficient non-zero (Q != 0 and B + CD != 0, so the
-#: seed's misprinted k1 would be visibly wrong here).
-DEMO_PROBLEM: dict[str, float] = {
-    "A": -0.5,
-    "B": 1.0,
-    "C": 0.2,
-    "D": 0.3,
-    "M": 1.0,
-    "R": 0.1,
-    "N": 1.0,
-    "P": 0.2,
-    "Q": -0.1,
-    "rho": 1.0,
-    "lam": 0.1,
-}
+DEMO_PROBLEM = DEMO  # the demo's built-in problem (exploratory.examples.DEMO)
 
 
 class UsageError(Exception):
@@ -285,6 +273,63 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _hjb_model(spec: dict[str, Any]):
+    """(model, u_grid) from an ``exploratory hjb`` config (see docs/hjb.md)."""
+    from .problem import ControlLQProblem, diffusion_from_polynomials
+
+    if {"r2", "r1", "r0"} & set(spec):
+        return ControlLQProblem.from_polynomials(spec), None
+    if "reward" in spec:
+        spec = dict(spec)
+        U = spec.pop("U", None)
+        k = spec.pop("u_points", 801)
+        if U is None:
+            raise UsageError("config: a non-quadratic reward needs the control set 'U': [lo, hi]")
+        if U == "R":
+            U = [-10.0, 10.0]
+        if not (isinstance(U, list) and len(U) == 2 and U[1] > U[0]):
+            raise UsageError(f"config: 'U' must be [lo, hi] with lo < hi, or \"R\"; got {U!r}")
+        return diffusion_from_polynomials(spec), np.linspace(float(U[0]), float(U[1]), int(k))
+    p = LQProblem.from_dict(spec)
+    if not p.is_scalar:
+        raise UsageError("config: the HJB solver takes scalar problems (one state, one control)")
+    return p, None
+
+
+def cmd_hjb(args: argparse.Namespace) -> int:
+    from .hjb import solve_hjb
+
+    if not args.config:
+        raise UsageError("--config FILE is required")
+    model, u = _hjb_model(load_config(args.config))
+    sol = solve_hjb(model, domain=(args.domain[0], args.domain[1]), points=args.points, u_grid=u)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "x": sol.x.tolist(),
+                    "value": sol.value.tolist(),
+                    "mean": sol.mean.tolist(),
+                    "variance": sol.variance.tolist(),
+                    "residual": sol.residual,
+                    "iterations": sol.iterations,
+                    "hamiltonian": sol.hamiltonian,
+                    "max_peclet": sol.max_peclet,
+                }
+            )
+        )
+        return 0
+    print(
+        f"HJB solved on [{sol.x[0]:g}, {sol.x[-1]:g}] with {sol.x.size} points "
+        f"({sol.hamiltonian} Hamiltonian): {sol.iterations} policy-iteration steps, "
+        f"residual {sol.residual:.2e}, max Peclet {sol.max_peclet:.2f}"
+    )
+    print(f"{'x':>10} {'v(x)':>14} {'mean':>12} {'variance':>12}")
+    for i in np.linspace(0, sol.x.size - 1, 11).astype(int):
+        print(f"{sol.x[i]:10.4g} {sol.value[i]:14.8g} {sol.mean[i]:12.6g} {sol.variance[i]:12.6g}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="exploratory",
@@ -309,6 +354,17 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--no-antithetic", action="store_true", help="plain Monte Carlo")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
     mp.set_defaults(func=cmd_simulate)
+    hp = sub.add_parser("hjb", help="solve the exploratory HJB equation numerically (1-D)")
+    hp.add_argument(
+        "--config",
+        metavar="FILE",
+        help="LQ keys, Remark-1 polynomials, or a "
+        "polynomial (x, u) reward with a control set U (docs/hjb.md)",
+    )
+    hp.add_argument("--domain", nargs=2, type=float, metavar=("LO", "HI"), required=True)
+    hp.add_argument("--points", type=int, default=1601)
+    hp.add_argument("--json", action="store_true", help="print x, value, mean, variance arrays")
+    hp.set_defaults(func=cmd_hjb)
     dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")
     _add_problem_args(dp)
     dp.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -325,6 +381,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(e.code or 0)
     try:
         return int(args.func(args))
+    except BrokenPipeError:  # e.g. `exploratory hjb ... | head`: stop quietly
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+        return 0
     except (ExploratoryError, UsageError) as e:
         print(f"exploratory {args.command}: error: {e}", file=sys.stderr)
         return 2

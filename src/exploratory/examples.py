@@ -1,0 +1,114 @@
+"""Built-in example problems, shared by the demo, the tests and the benchmarks."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .problem import ControlLQProblem, LQProblem
+
+__all__ = [
+    "DEMO",
+    "ANCHORS",
+    "demo_problem",
+    "anchors_problem",
+    "remark1_problem",
+    "manufactured_problem",
+]
+
+#: The demo's problem: every coefficient non-zero (Q != 0 and B + CD != 0, where the seed's
+#: printed k1 of eq. (a_1) is visibly wrong).
+DEMO: dict[str, float] = {
+    "A": -0.5,
+    "B": 1.0,
+    "C": 0.2,
+    "D": 0.3,
+    "M": 1.0,
+    "R": 0.1,
+    "N": 1.0,
+    "P": 0.2,
+    "Q": -0.1,
+    "rho": 1.0,
+    "lam": 0.1,
+}
+
+#: The learning benchmark problem of shared/ANCHORS.md (the SAC baseline's).
+ANCHORS: dict[str, float] = {
+    "A": -0.5,
+    "B": 1.0,
+    "C": 0.2,
+    "D": 0.3,
+    "M": 1.0,
+    "R": 0.0,
+    "N": 1.0,
+    "P": 0.0,
+    "Q": 0.0,
+    "rho": 1.0,
+    "lam": 0.1,
+}
+
+
+def demo_problem() -> LQProblem:
+    """The demo's scalar LQ problem, :data:`DEMO`."""
+    return LQProblem.from_dict(DEMO)
+
+
+def anchors_problem() -> LQProblem:
+    """The scalar LQ problem of the SAC baseline, :data:`ANCHORS`."""
+    return LQProblem.from_dict(ANCHORS)
+
+
+def remark1_problem(state_dependent_r2: bool = True) -> ControlLQProblem:
+    """A nonlinear problem of the Remark-1 class:
+
+    dx = (-x/2 + 0.3 sin x + u) dt + (0.2 x + 0.3 u) dW,
+    r = (-1/2 - 0.3 tanh^2 x) u^2 - 0.1 x u - (x^2/2 + 0.2 cos x), rho = 1, lam = 0.1.
+
+    Its optimal policy is Gaussian with a state-dependent variance (through r2(x) and v''(x)).
+    With ``state_dependent_r2=False``, r2 = -1/2.
+    """
+    r2 = (
+        (lambda x: -0.5 - 0.3 * np.tanh(x) ** 2) if state_dependent_r2 else (lambda x: -0.5 + 0 * x)
+    )
+    return ControlLQProblem(
+        A=lambda x: -0.5 * x + 0.3 * np.sin(x),
+        B=lambda x: 1.0 + 0 * x,
+        C=lambda x: 0.2 * x,
+        D=lambda x: 0.3 + 0 * x,
+        r2=r2,
+        r1=lambda x: -0.1 * x,
+        r0=lambda x: -(0.5 * x**2 + 0.2 * np.cos(x)),
+        rho=1.0,
+        lam=0.1,
+    )
+
+
+def manufactured_problem() -> tuple[ControlLQProblem, Callable[[np.ndarray], np.ndarray]]:
+    """(problem, v_star): :func:`remark1_problem` with r2 = -1/2 and a source added to r0,
+    chosen so that v_star(x) = -0.4 x^2 + 0.3 sin x + 0.2 cos 0.7x (not a polynomial) solves
+    the HJB equation exactly. It is used for the order-of-convergence test and benchmark."""
+    from .hjb import gaussian_hamiltonian
+
+    base = remark1_problem(state_dependent_r2=False)
+
+    def v_star(x):
+        return -0.4 * x**2 + 0.3 * np.sin(x) + 0.2 * np.cos(0.7 * x)
+
+    def source(x):
+        dv = -0.8 * x + 0.3 * np.cos(x) - 0.14 * np.sin(0.7 * x)
+        d2v = -0.8 - 0.3 * np.sin(x) - 0.098 * np.cos(0.7 * x)
+        return base.rho * v_star(x) - gaussian_hamiltonian(base, x, dv, d2v)[0]
+
+    prob = ControlLQProblem(
+        A=base.A,
+        B=base.B,
+        C=base.C,
+        D=base.D,
+        r2=base.r2,
+        r1=base.r1,
+        r0=lambda x: base.r0(x) + source(x),
+        rho=base.rho,
+        lam=base.lam,
+    )
+    return prob, v_star

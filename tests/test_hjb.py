@@ -1,0 +1,200 @@
+"""The numerical HJB solver (issue 5): order of convergence on a manufactured solution, LQ
+against the closed form, the quadrature Hamiltonian producing the Gaussian by itself, a
+non-Gaussian Gibbs policy, bounded controls, and Monte Carlo confirmation of the value."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+from scipy.interpolate import CubicSpline
+
+from exploratory import LQProblem, NotSolvableError, ParameterError, solve
+from exploratory.examples import manufactured_problem, remark1_problem
+from exploratory.hjb import solve_hjb
+from exploratory.problem import ControlledDiffusion, ControlLQProblem
+from exploratory.simulate import mc_value
+
+NONLINEAR = remark1_problem()
+MANUFACTURED, v_star = manufactured_problem()
+BASE = dict(
+    A=NONLINEAR.A,
+    B=NONLINEAR.B,
+    C=NONLINEAR.C,
+    D=NONLINEAR.D,
+    r2=NONLINEAR.r2,
+    r1=NONLINEAR.r1,
+    r0=NONLINEAR.r0,
+    rho=NONLINEAR.rho,
+    lam=NONLINEAR.lam,
+)
+
+
+def inner_error(sol, exact, half):
+    inner = np.abs(sol.x) <= half
+    return np.max(np.abs(sol.value - exact)[inner]) / np.max(np.abs(exact[inner]))
+
+
+def test_order_of_convergence_manufactured_solution():
+    """Central differences once every cell has Pe <= 1: order 2 on the inner half (fitted
+    slope within 0.3 of 2)."""
+    prob = MANUFACTURED
+    errs, hs = [], []
+    for K in (1601, 3201, 6401):
+        sol = solve_hjb(prob, domain=(-6, 6), points=K)
+        assert sol.converged and sol.max_peclet <= 1.0
+        errs.append(inner_error(sol, v_star(sol.x), 3.0))
+        hs.append(sol.x[1] - sol.x[0])
+    slope = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert abs(slope - 2.0) < 0.3
+    sol = solve_hjb(prob, domain=(-6, 6), points=1601)
+    assert inner_error(sol, v_star(sol.x), 3.0) < 1e-6  # the benchmark's target accuracy
+
+
+@pytest.mark.parametrize(
+    "coef",
+    [
+        dict(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2),
+        dict(A=0.2, B=-1.1, C=-0.3, D=0.6, M=0.7, R=-0.25, N=0.8, P=-0.5, Q=0.35, rho=0.9, lam=0.5),
+    ],
+)
+def test_lq_matches_closed_form(coef):
+    p = LQProblem(**coef)
+    cf = solve(p)
+    sol = solve_hjb(p, domain=(-8, 8), points=1601)
+    inner = np.abs(sol.x) <= 4
+    V = cf.value(sol.x)
+    assert inner_error(sol, V, 4.0) <= 1e-4
+    assert np.max(np.abs(sol.mean - cf.policy.mean(sol.x))[inner]) < 1e-4
+    assert np.max(np.abs(sol.variance - cf.policy.cov(0.0))[inner]) < 1e-4
+
+
+def test_quadrature_path_produces_the_gaussian_itself():
+    g = solve_hjb(NONLINEAR, domain=(-6, 6), points=801)
+    u = np.linspace(-8, 8, 801)
+    q = solve_hjb(NONLINEAR, domain=(-6, 6), points=801, u_grid=u, hamiltonian="quadrature")
+    assert g.hamiltonian == "gaussian" and q.hamiltonian == "quadrature"
+    inner = np.abs(g.x) <= 3
+    assert np.max(np.abs(g.value - q.value)[inner]) < 1e-8
+    assert np.max(np.abs(g.mean - q.mean)[inner]) < 1e-8
+    assert np.max(np.abs(g.variance - q.variance)[inner]) < 1e-8
+    # the variance is state-dependent, as Remark 1 says (here through r2(x))
+    assert np.ptp(g.variance[inner]) > 0.2 * np.mean(g.variance[inner])
+    # the quadrature policy is Gaussian: KL from the fitted Gaussian is tiny at every state
+    X = g.x[inner][::25]
+    W = q.policy.weights(X)
+    mu, var = q.policy.mean(X), q.policy.cov(X)
+    logN = -0.5 * (u - mu[:, None]) ** 2 / var[:, None] - 0.5 * np.log(2 * np.pi * var[:, None])
+    kl = np.sum(W * (np.log(np.maximum(W / q.policy.widths, 1e-300)) - logN), axis=1)
+    assert np.max(kl) < 1e-6
+
+
+def test_monte_carlo_confirms_the_nonlinear_value():
+    """The returned policy simulated: Richardson in dt removes the O(dt) bias; agreement within
+    4 standard errors plus the stated truncation and interpolation allowances."""
+    sol = solve_hjb(NONLINEAR, domain=(-8, 8), points=3201)
+    x0 = 1.0
+    runs = [
+        mc_value(NONLINEAR, sol.policy, x0, paths=100_000, dt=dt, seed=5, domain=(-8, 8))
+        for dt in (0.02, 0.01)
+    ]
+    extrap = 2 * runs[1].value - runs[0].value
+    se = math.hypot(2 * runs[1].stderr, runs[0].stderr)
+    allowance = abs(runs[1].truncation_error) + runs[1].interpolation_error / NONLINEAR.rho
+    assert abs(extrap - sol.value_at(x0)) < 4 * se + allowance
+
+
+def _quartic():
+    """Not quadratic in u: r = -(x^2/2 + u^4/4 + u^2/4) + 0.3 x u; dx = (-x + u) dt + 0.3 dW."""
+    return ControlledDiffusion(
+        drift=lambda x, u: -x + u,
+        diffusion=lambda x, u: (0.3 + 0 * x + 0 * u)[..., None],
+        reward=lambda x, u: (-(0.5 * x**2 + 0.25 * u**4 + 0.25 * u**2) + 0.3 * x * u)[..., 0],
+        rho=1.0,
+        lam=0.5,
+    )
+
+
+def test_non_gaussian_gibbs_policy_and_independent_residual():
+    model = _quartic()
+    u = np.linspace(-5, 5, 1001)
+    sol = solve_hjb(model, domain=(-5, 5), points=801, u_grid=u)
+    assert sol.residual < 1e-10
+    # non-Gaussian: the Gibbs density has negative excess kurtosis (a quartic cost)
+    X = np.array([-1.0, 0.0, 1.5])
+    W = sol.policy.weights(X)
+    mu = W @ u
+    m2 = np.sum(W * (u - mu[:, None]) ** 2, axis=1)
+    m4 = np.sum(W * (u - mu[:, None]) ** 4, axis=1)
+    assert np.all(m4 / m2**2 - 3 < -0.2)
+    # independent residual: spline derivatives of v and adaptive quadrature of the soft-max
+    spl = CubicSpline(sol.x, sol.value)
+    worst = 0.0
+    for x in np.linspace(-2.5, 2.5, 11):
+        g, h = float(spl(x, 1)), float(spl(x, 2))
+
+        def f(uu):
+            return (
+                -(0.5 * x * x + 0.25 * uu**4 + 0.25 * uu * uu)
+                + 0.3 * x * uu
+                + 0.5 * 0.09 * h
+                + (-x + uu) * g
+            )
+
+        umax = u[np.argmax(f(u))]
+        val, _ = integrate.quad(lambda uu: np.exp((f(uu) - f(umax)) / model.lam), -np.inf, np.inf)
+        H = f(umax) + model.lam * math.log(val)
+        worst = max(worst, abs(model.rho * float(spl(x)) - H))
+    assert worst / max(1.0, np.max(np.abs(sol.value))) < 1e-4
+
+
+def test_bounded_control_set_limits():
+    """U = [-1, 1]: uniform as lam grows (the seed's pure-exploration footnote); the classical
+    maximiser of the Hamiltonian as lam -> 0."""
+
+    def model(lam):
+        return ControlledDiffusion(
+            drift=lambda x, u: -0.5 * x + u,
+            diffusion=lambda x, u: (0.2 + 0.1 * u)[..., None] + 0 * x[..., None],
+            reward=lambda x, u: (-(0.5 * x**2 + 0.5 * u**2))[..., 0],
+            rho=1.0,
+            lam=lam,
+        )
+
+    u = np.linspace(-1, 1, 801)
+    X = np.array([-2.0, -0.5, 0.0, 1.0, 2.5])
+    big = solve_hjb(model(1e3), domain=(-4, 4), points=201, u_grid=u)
+    W = big.policy.weights(X)
+    uniform = big.policy.widths / np.sum(big.policy.widths)
+    assert np.max(np.abs(W - uniform)) < 1e-5
+    assert np.allclose(big.policy.cov(X), 1 / 3, atol=1e-3)  # variance of U[-1, 1]
+    small = solve_hjb(model(1e-4), domain=(-4, 4), points=401, u_grid=u)
+    i = [int(np.argmin(np.abs(small.x - x))) for x in X]
+    g, h = small.dv[i], small.d2v[i]
+    f = (
+        -(0.5 * X[:, None] ** 2 + 0.5 * u**2)
+        + 0.5 * (0.2 + 0.1 * u) ** 2 * h[:, None]
+        + (-0.5 * X[:, None] + u) * g[:, None]
+    )
+    argmax = u[np.argmax(f, axis=1)]
+    assert np.max(np.abs(small.mean[i] - argmax)) < 5e-3
+    assert np.all(small.variance[i] < 1e-3)
+    assert np.any(np.abs(argmax) == 1.0)  # the bound is active at some states
+
+
+def test_errors_named():
+    with pytest.raises(ParameterError, match="domain"):
+        solve_hjb(NONLINEAR, domain=(1, 0), points=101)
+    with pytest.raises(ParameterError, match="points"):
+        solve_hjb(NONLINEAR, domain=(-1, 1), points=3)
+    with pytest.raises(ParameterError, match="u_grid"):
+        solve_hjb(_quartic(), domain=(-1, 1), points=101)
+    with pytest.raises(ParameterError, match="hamiltonian"):
+        solve_hjb(_quartic(), domain=(-1, 1), points=101, u_grid=[0, 1, 2], hamiltonian="gaussian")
+    convex = ControlLQProblem(**{**BASE, "r2": lambda x: 0.5 + 0 * x})
+    with pytest.raises(NotSolvableError, match="r2 \\+ D\\^2 v''/2"):
+        solve_hjb(convex, domain=(-2, 2), points=101)
+    with pytest.raises(NotSolvableError, match="did not converge"):
+        solve_hjb(NONLINEAR, domain=(-6, 6), points=801, max_iter=2)
