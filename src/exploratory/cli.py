@@ -1,4 +1,4 @@
-"""Command line: ``exploratory solve | simulate | hjb | demo``.
+"""Command line: ``exploratory solve | simulate | hjb | learn | demo``.
 
 Any bad input exits with code 2 and a one-line reason on stderr, never a traceback.
 """
@@ -330,6 +330,72 @@ def cmd_hjb(args: argparse.Namespace) -> int:
     return 0
 
 
+ALGORITHMS = ("q-learning", "actor-critic", "sac")
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    try:
+        from .learn.actor_critic import ActorCriticConfig, actor_critic
+        from .learn.env import LQVectorEnv
+        from .learn.q_learning import QLearningConfig, q_learning
+        from .learn.scoring import score_policy
+    except ImportError as e:  # gymnasium missing
+        raise UsageError(
+            f"learning needs the 'learn' extra ({e.name} is missing): "
+            "pip install 'exploratory[learn]'"
+        ) from None
+    p = problem_from_args(args)
+    if args.steps < 100:
+        raise UsageError(f"--steps: must be at least 100, got {args.steps}")
+    bar = ProgressBar("learn", enabled=None if not args.json else False)
+    if args.algorithm == "sac":
+        from .learn.sac import sac_learn
+
+        res = sac_learn(p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar)
+    else:
+        env = LQVectorEnv(10, p, dt=args.dt)
+        if args.algorithm == "q-learning":
+            res = q_learning(env, QLearningConfig(steps=args.steps, seed=args.seed), progress=bar)
+        else:
+            res = actor_critic(
+                env, ActorCriticConfig(steps=args.steps, seed=args.seed), progress=bar
+            )
+    pol = res.policy
+    if p.is_scalar:  # the learner saw shape-(1,) spaces; report the scalar policy
+        pol = LinearGaussianPolicy(
+            float(pol.mean_gain[0, 0]), float(pol.mean_offset[0]), float(pol.covariance[0, 0])
+        )
+    sc = score_policy(p, pol)
+    sol = solve(p)
+    out = {
+        **pol.to_dict(),
+        "env_steps": res.env_steps,
+        "algorithm": res.algorithm,
+        "gap_left": sc.gap_left,
+        "relative_regret": {str(k): v for k, v in sc.regret.items()},
+        "gain_error": sc.gain_error,
+        "offset_error": sc.offset_error,
+        "variance_ratio": sc.variance_ratio,
+        "optimal": sol.policy.to_dict(),
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    ev = evaluate_policy(p, pol)
+    print(f"{res.algorithm}: {res.env_steps} environment steps at dt = {args.dt:g}")
+    print(f"learned  {pol}")
+    print(f"optimal  {sol.policy}")
+    xs = [-2.0, -1.0, 0.0, 1.0, 2.0] if p.is_scalar else [np.full(p.n, v) for v in (-1.0, 0.0, 1.0)]
+    print(f"{'x0':>12} {'J (learned, exact)':>20} {'V* (optimal)':>14} {'gap':>10}")
+    for x in xs:
+        j = ev.value(x) if ev.admissible else float("-inf")
+        v = sol.value(x)
+        label = f"{x:g}" if p.is_scalar else ",".join(f"{t:g}" for t in x)
+        print(f"{label:>12} {j:20.8g} {v:14.8g} {v - j:10.3g}")
+    print(f"gap left E[V* - J]/E[V* - J0] over X0 ~ U(-2, 2): {sc.gap_left:.4%}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="exploratory",
@@ -365,6 +431,19 @@ def build_parser() -> argparse.ArgumentParser:
     hp.add_argument("--points", type=int, default=1601)
     hp.add_argument("--json", action="store_true", help="print x, value, mean, variance arrays")
     hp.set_defaults(func=cmd_hjb)
+    lp = sub.add_parser("learn", help="learn the optimal policy from the black-box environment")
+    _add_problem_args(lp)
+    lp.add_argument("--seed", type=int, default=0)
+    lp.add_argument("--steps", type=int, default=20_000, help="environment steps")
+    lp.add_argument("--dt", type=float, default=0.01)
+    lp.add_argument(
+        "--algorithm",
+        default="q-learning",
+        choices=ALGORITHMS,
+        help="default: q-learning, the fastest (docs/learning.md)",
+    )
+    lp.add_argument("--json", action="store_true", help="print one JSON object")
+    lp.set_defaults(func=cmd_learn)
     dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")
     _add_problem_args(dp)
     dp.add_argument("--json", action="store_true", help="print the report as JSON")

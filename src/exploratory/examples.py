@@ -112,3 +112,34 @@ def manufactured_problem() -> tuple[ControlLQProblem, Callable[[np.ndarray], np.
         lam=base.lam,
     )
     return prob, v_star
+
+
+def learning_problems() -> dict[str, LQProblem]:
+    """The learners' test problems: three scalar ones with non-zero B, C, D, R, P and Q (P2 is
+    open-loop unstable in the mean, A > 0), the ANCHORS problem, and a 2-state problem. All
+    have a finite trivial-policy value (2A + C^2 < rho, or its matrix analogue)."""
+    return {
+        "P1": LQProblem(
+            A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2
+        ),
+        "P2": LQProblem(
+            A=0.2, B=-1.1, C=-0.3, D=0.6, M=0.7, R=-0.25, N=0.8, P=-0.5, Q=0.35, rho=0.9, lam=0.5
+        ),
+        "P3": LQProblem(
+            A=-0.5, B=1.0, C=0.2, D=0.3, M=1.0, R=0.1, N=1.0, P=0.2, Q=-0.1, rho=1.0, lam=0.1
+        ),
+        "ANCHORS": anchors_problem(),
+        "2-state": LQProblem(
+            A=[[-0.6, 0.3], [0.1, -0.4]],
+            B=[[1.0], [0.5]],
+            C=[[[0.2, 0.0], [0.1, 0.15]]],
+            D=[[[0.3], [0.2]]],
+            M=[[1.0, 0.2], [0.2, 0.8]],
+            R=[[0.1], [-0.1]],
+            N=[[1.0]],
+            P=[0.2, -0.1],
+            Q=[0.15],
+            rho=1.0,
+            lam=0.1,
+        ),
+    }

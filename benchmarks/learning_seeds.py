@@ -1,0 +1,70 @@
+"""Reliability of the learners: the gap left over 40 held-out seeds at the test budget.
+
+Run:  python benchmarks/learning_seeds.py
+Writes benchmarks/results/learning_seeds.{json,md}. The budget is 20k environment steps at
+dt = 0.01 (the budget of the tests), and the seeds are 100-139. The defaults were tuned on seeds
+0-7, so these seeds are held out. Scores are exact (moment equations).
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from exploratory.examples import learning_problems
+from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic
+from exploratory.learn.env import LQVectorEnv
+from exploratory.learn.q_learning import QLearningConfig, q_learning
+from exploratory.learn.scoring import score_policy
+
+PROBLEMS = learning_problems()
+
+
+def main() -> None:
+    out = {}
+    for name, p in PROBLEMS.items():
+        for alg in ("q-learning", "actor-critic"):
+            g = []
+            for seed in range(100, 140):
+                env = LQVectorEnv(10, p, dt=0.01)
+                res = (
+                    q_learning(env, QLearningConfig(seed=seed))
+                    if alg == "q-learning"
+                    else actor_critic(env, ActorCriticConfig(seed=seed))
+                )
+                g.append(score_policy(p, res.policy).gap_left)
+            g = np.array(g)
+            out[f"{name} / {alg}"] = {
+                "median": float(np.median(g)),
+                "p90": float(np.quantile(g, 0.9)),
+                "max": float(g.max()),
+                "share_above_2pct": float(np.mean(g > 0.02)),
+                "inadmissible": int(np.sum(~np.isfinite(g))),
+            }
+            print(name, alg, out[f"{name} / {alg}"], flush=True)
+    date = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    res = Path(__file__).parent / "results"
+    res.mkdir(exist_ok=True)
+    (res / "learning_seeds.json").write_text(json.dumps({"date": date, "rows": out}, indent=1))
+    lines = [
+        f"# Learner reliability: gap left over 40 held-out seeds ({date})",
+        "",
+        "20k environment steps, dt = 0.01, seeds 100-139, exact scores.",
+        "",
+        "| problem / learner | median | 90th percentile | max | share > 2 % | inadmissible |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {k} | {v['median']:.2%} | {v['p90']:.2%} | {v['max']:.2%} | "
+        f"{v['share_above_2pct']:.1%} | {v['inadmissible']} |"
+        for k, v in out.items()
+    ]
+    (res / "learning_seeds.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,226 @@
+"""Gymnasium environments for an LQ problem as a black box (issue 4): ``exploratory/LQ-v0``.
+
+Each step simulates the *classical* dynamics with the agent's action held over ``dt``
+(Euler-Maruyama, exactly the §2 construction from the agent's side):
+
+    x' = x + (A x + B u) dt + sum_j (C_j x + D_j u) sqrt(dt) z_j,   reward = r(x, u) dt,
+
+with z ~ N(0, I_d) from ``self.np_random``. The reward carries no entropy term: the entropy
+bonus is the agent's own choice (lam), like the discount rho.
+
+What the agent may know: ``env.lam``, ``env.rho`` and ``env.dt`` (public attributes). What it sees:
+observations and rewards. The model's coefficients are private (``_problem``).
+
+Spaces and their bounds:
+
+* **Actions** are rescaled: the agent sends a in the Box [-1, 1]^m and the environment applies
+  u = ``action_scale`` * a (default 20). Actions outside the box are clipped, and
+  ``info["clipped"]`` says when. Stable-Baselines3 needs finite bounds. At scale 20, clipping
+  did not occur in the documented checks (``tests/test_learn.py``): with the optimal and the
+  trivial policy on each test problem, no action was clipped. So the clipping
+  changes those policies' values by exactly 0, well within 1e-6. The check uses 10^6 steps per
+  problem and policy.
+* **Observations** lie in the Box [-``obs_bound``, ``obs_bound``]^n (default 100). If the state
+  leaves it (a diverging policy), the episode is *truncated* at that step,
+  ``info["out_of_bounds"]`` is True, and the observation returned is the state clipped to the
+  box, so that it stays in the declared space.
+* Episodes last ``horizon`` (default 10) time units, i.e. round(horizon/dt) steps, and end by
+  truncation, never by termination. X0 ~ Uniform(x0_low, x0_high)^n, by default (-2, 2).
+
+Seeding follows the Gymnasium contract: ``reset(seed=...)`` reseeds ``self.np_random``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from ..errors import ParameterError
+from ..problem import LQProblem
+
+__all__ = ["LQEnv", "LQVectorEnv", "ENV_ID", "register_envs"]
+
+ENV_ID = "exploratory/LQ-v0"
+
+
+def _problem(problem: LQProblem | dict | None) -> LQProblem:
+    if problem is None:
+        from ..examples import anchors_problem
+
+        return anchors_problem()
+    if isinstance(problem, dict):
+        return LQProblem.from_dict(problem)
+    if isinstance(problem, LQProblem):
+        return problem
+    raise ParameterError("problem", f"must be an LQProblem or a dict, got {type(problem).__name__}")
+
+
+def _check(dt: float, horizon: float, action_scale: float, obs_bound: float, lo: float, hi: float):
+    for name, v in (
+        ("dt", dt),
+        ("horizon", horizon),
+        ("action_scale", action_scale),
+        ("obs_bound", obs_bound),
+    ):
+        if not (np.isfinite(v) and v > 0):
+            raise ParameterError(name, f"must be finite and > 0, got {v!r}")
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+        raise ParameterError("x0_low, x0_high", f"need finite x0_low <= x0_high, got {lo}, {hi}")
+
+
+class _Dynamics:
+    """The shared step of both environments, on a batch of states (k, n)."""
+
+    def __init__(self, problem: LQProblem, dt: float, action_scale: float, obs_bound: float):
+        self.p, self.dt, self.s, self.bound = problem, dt, action_scale, obs_bound
+        self.sq = np.sqrt(dt)
+
+    def step(self, x: np.ndarray, a: np.ndarray, rng: np.random.Generator):
+        a = np.asarray(a, dtype=float).reshape(x.shape[0], self.p.m)
+        clipped = np.any(np.abs(a) > 1.0, axis=-1)
+        u = self.s * np.clip(a, -1.0, 1.0)
+        r = self.p.reward(x, u) * self.dt
+        z = rng.standard_normal((x.shape[0], self.p.d))
+        xn = (
+            x
+            + self.p.drift(x, u) * self.dt
+            + np.einsum("kaj,kj->ka", self.p.diffusion(x, u), z * self.sq)
+        )
+        out = np.any(np.abs(xn) > self.bound, axis=-1) | ~np.all(np.isfinite(xn), axis=-1)
+        return xn, r, u, clipped, out
+
+
+class LQEnv(gym.Env):
+    """One LQ problem as a Gymnasium environment (see the module docstring)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        problem: LQProblem | dict | None = None,
+        dt: float = 0.01,
+        horizon: float = 10.0,
+        x0_low: float = -2.0,
+        x0_high: float = 2.0,
+        action_scale: float = 20.0,
+        obs_bound: float = 100.0,
+    ) -> None:
+        p = _problem(problem)
+        _check(dt, horizon, action_scale, obs_bound, x0_low, x0_high)
+        self._problem = p
+        self._dyn = _Dynamics(p, dt, action_scale, obs_bound)
+        self.lam, self.rho, self.dt = p.lam, p.rho, float(dt)
+        self.action_scale = float(action_scale)
+        self.max_steps = int(round(horizon / dt))
+        self._lo, self._hi, self._bound = float(x0_low), float(x0_high), float(obs_bound)
+        self.observation_space = spaces.Box(-obs_bound, obs_bound, shape=(p.n,), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(p.m,), dtype=np.float64)
+        self._x = np.zeros(p.n)
+        self._t = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        n = self._problem.n
+        if options and "x0" in options:
+            self._x = np.asarray(options["x0"], dtype=float).reshape(n).copy()
+        else:
+            self._x = self.np_random.uniform(self._lo, self._hi, size=n)
+        self._t = 0
+        return self._x.copy(), {}
+
+    def step(self, action):
+        xn, r, u, clipped, out = self._dyn.step(self._x[None], action, self.np_random)
+        self._x = xn[0]
+        self._t += 1
+        truncated = bool(out[0] or self._t >= self.max_steps)
+        obs = np.clip(self._x, -self._bound, self._bound)
+        info = {"u": u[0], "clipped": bool(clipped[0]), "out_of_bounds": bool(out[0])}
+        return obs, float(r[0]), False, truncated, info
+
+
+class LQVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`LQEnv` simulated as one batch (native vectorisation).
+
+    Autoreset mode is SAME_STEP: when a copy's episode ends, it is reset within the same step.
+    The observation returned is the new episode's first one, and the final observation is in
+    ``infos["final_obs"]`` (with the mask ``infos["_final_obs"]``).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 8,
+        problem: LQProblem | dict | None = None,
+        dt: float = 0.01,
+        horizon: float = 10.0,
+        x0_low: float = -2.0,
+        x0_high: float = 2.0,
+        action_scale: float = 20.0,
+        obs_bound: float = 100.0,
+    ):
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise ParameterError("num_envs", f"must be a positive integer, got {num_envs!r}")
+        p = _problem(problem)
+        _check(dt, horizon, action_scale, obs_bound, x0_low, x0_high)
+        self._problem = p
+        self._dyn = _Dynamics(p, dt, action_scale, obs_bound)
+        self.num_envs = int(num_envs)
+        self.lam, self.rho, self.dt = p.lam, p.rho, float(dt)
+        self.action_scale = float(action_scale)
+        self.max_steps = int(round(horizon / dt))
+        self._lo, self._hi, self._bound = float(x0_low), float(x0_high), float(obs_bound)
+        self.single_observation_space = spaces.Box(-obs_bound, obs_bound, (p.n,), np.float64)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (p.m,), np.float64)
+        self.observation_space = spaces.Box(-obs_bound, obs_bound, (self.num_envs, p.n), np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, p.m), np.float64)
+        self._x = np.zeros((self.num_envs, p.n))
+        self._t = np.zeros(self.num_envs, dtype=int)
+        self._np_random = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None or self._np_random is None:
+            self._np_random = np.random.default_rng(seed)
+        self._x = self._np_random.uniform(self._lo, self._hi, size=self._x.shape)
+        self._t[:] = 0
+        return self._x.copy(), {}
+
+    def step(self, actions):
+        if self._np_random is None:
+            self.reset()
+        xn, r, u, clipped, out = self._dyn.step(self._x, actions, self._np_random)
+        self._t += 1
+        trunc = out | (self._t >= self.max_steps)
+        infos: dict[str, Any] = {"u": u, "clipped": clipped, "out_of_bounds": out}
+        if np.any(trunc):
+            infos["final_obs"] = np.where(
+                trunc[:, None], np.clip(xn, -self._bound, self._bound), 0.0
+            )
+            infos["_final_obs"] = trunc.copy()
+            k = int(np.sum(trunc))
+            xn = xn.copy()
+            xn[trunc] = self._np_random.uniform(self._lo, self._hi, size=(k, self._problem.n))
+            self._t[trunc] = 0
+        self._x = xn
+        return (
+            np.clip(xn, -self._bound, self._bound),
+            r,
+            np.zeros(self.num_envs, bool),
+            trunc,
+            infos,
+        )
+
+
+def register_envs() -> None:
+    """Register ``exploratory/LQ-v0`` (idempotent), with its native vector entry point."""
+    if ENV_ID in gym.registry:
+        return
+    gym.register(
+        id=ENV_ID,
+        entry_point="exploratory.learn.env:LQEnv",
+        vector_entry_point="exploratory.learn.env:LQVectorEnv",
+    )

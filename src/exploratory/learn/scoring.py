@@ -1,0 +1,84 @@
+"""Scoring learned policies exactly, from the moment equations (no Monte Carlo noise).
+
+* gap left = E[V*(X0) - J(X0)] / E[V*(X0) - J0(X0)], a ratio of means over X0 ~ U(lo, hi)^n,
+  with J0 the value of the trivial policy N(0, Sigma*);
+* relative regret (V*(x) - J(x)) / |V*(x)| at given states;
+* parameter errors: the mean gain and offset, and the covariance relative to Sigma*.
+
+A quadratic f(x) = 1/2 x'K2x + k1'x + k0 has E f(X0) = 1/2 tr(K2) s2 + k1'1 m1 + k0 under the
+uniform law, with m1 = (lo + hi)/2 and s2 = E[X0_i^2] = (lo^2 + lo hi + hi^2)/3; the
+off-diagonal terms use m1^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..evaluate import evaluate_policy
+from ..lq import solve
+from ..policy import LinearGaussianPolicy
+from ..problem import LQProblem
+
+__all__ = ["Score", "score_policy"]
+
+
+@dataclass(frozen=True)
+class Score:
+    """The score of a policy. ``gap_left`` is inf for an inadmissible policy."""
+
+    gap_left: float
+    regret: dict[float, float]
+    gain_error: float
+    offset_error: float
+    variance_ratio: float
+    admissible: bool
+
+
+def _mean_uniform(problem: LQProblem, K2, k1, k0, lo: float, hi: float) -> float:
+    n = problem.n
+    K2 = np.atleast_2d(np.asarray(K2, float))
+    k1 = np.atleast_1d(np.asarray(k1, float))
+    m1 = 0.5 * (lo + hi)
+    s2 = (lo * lo + lo * hi + hi * hi) / 3.0
+    Exx = np.full((n, n), m1 * m1)
+    np.fill_diagonal(Exx, s2)
+    return float(0.5 * np.sum(K2 * Exx) + k1.sum() * m1 + k0)
+
+
+def score_policy(
+    problem: LQProblem,
+    policy: LinearGaussianPolicy,
+    *,
+    x0_low: float = -2.0,
+    x0_high: float = 2.0,
+    states=(-1.0, 1.0),
+) -> Score:
+    """Exact scores of ``policy`` on ``problem`` (see the module docstring)."""
+    opt = solve(problem)
+    star = opt.policy
+    trivial = LinearGaussianPolicy(
+        np.zeros_like(star.mean_gain), np.zeros_like(star.mean_offset), star.covariance
+    )
+    ev = evaluate_policy(problem, policy)
+    ev0 = evaluate_policy(problem, trivial)
+    vstar = _mean_uniform(problem, opt.k2, opt.k1, opt.k0, x0_low, x0_high)
+    j0 = (
+        _mean_uniform(problem, ev0.k2, ev0.k1, ev0.k0, x0_low, x0_high)
+        if ev0.admissible
+        else -np.inf
+    )
+    gain_err = float(np.max(np.abs(policy.mean_gain - star.mean_gain)))
+    off_err = float(np.max(np.abs(policy.mean_offset - star.mean_offset)))
+    vr = float(np.max(np.linalg.eigvals(np.linalg.solve(star.covariance, policy.covariance)).real))
+    if not ev.admissible:
+        return Score(np.inf, {}, gain_err, off_err, vr, False)
+    j = _mean_uniform(problem, ev.k2, ev.k1, ev.k0, x0_low, x0_high)
+    gap = (vstar - j) / (vstar - j0)
+    regret = {}
+    for s in states:
+        x = s if problem.is_scalar else np.full(problem.n, s)
+        v = float(opt.value(x))
+        regret[s] = (v - float(ev.value(x))) / abs(v)
+    return Score(float(gap), regret, gain_err, off_err, vr, True)

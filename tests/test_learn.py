@@ -1,0 +1,153 @@
+"""Learning (issue 4): the environment contract, and the learners scored exactly by the moment
+equations. Seeds 100+ are held out: the defaults were chosen on seeds 0-7 (docs/learning.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from exploratory import LinearGaussianPolicy, LQProblem, ParameterError, evaluate_policy, solve  # noqa: E402
+from exploratory.examples import learning_problems  # noqa: E402
+from exploratory.learn import ENV_ID, LQEnv, LQVectorEnv  # noqa: E402
+from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic  # noqa: E402
+from exploratory.learn.policy_evaluation import evaluate_policy_td  # noqa: E402
+from exploratory.learn.q_learning import QLearningConfig, q_learning  # noqa: E402
+from exploratory.learn.scoring import score_policy  # noqa: E402
+
+_PROBLEMS = learning_problems()
+SCALAR = {k: _PROBLEMS[k].to_dict() for k in ("P1", "P2", "P3")}
+TWO_STATE = _PROBLEMS["2-state"]
+LEARNERS = {
+    "q-learning": lambda env, seed: q_learning(env, QLearningConfig(seed=seed)),
+    "actor-critic": lambda env, seed: actor_critic(env, ActorCriticConfig(seed=seed)),
+}
+
+
+def test_check_env_and_registration():
+    env = gym.make(ENV_ID, problem=SCALAR["P1"])
+    check_env(env.unwrapped, skip_render_check=True)
+    check_env(LQEnv(TWO_STATE), skip_render_check=True)
+    venv = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(venv, LQVectorEnv)
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (3, 1)
+
+
+def test_seeding_contract_and_determinism():
+    a, b = LQEnv(SCALAR["P1"]), LQEnv(SCALAR["P1"])
+    oa, _ = a.reset(seed=3)
+    ob, _ = b.reset(seed=3)
+    assert np.array_equal(oa, ob)
+    for _ in range(50):
+        ra = a.step(np.array([0.1]))
+        rb = b.step(np.array([0.1]))
+        assert np.array_equal(ra[0], rb[0]) and ra[1] == rb[1]
+
+
+def test_env_reward_and_dynamics_are_the_problem_s():
+    p = LQProblem(**SCALAR["P3"])
+    env = LQEnv(p, dt=0.01)
+    x, _ = env.reset(seed=1, options={"x0": [0.7]})
+    u = 0.5
+    obs, r, term, trunc, info = env.step(np.array([u / env.action_scale]))
+    assert r == pytest.approx(float(p.reward(np.array([0.7]), np.array([u]))) * 0.01)
+    assert info["u"][0] == pytest.approx(u) and not term and not trunc
+    assert (env.lam, env.rho, env.dt) == (p.lam, p.rho, 0.01)
+    with pytest.raises(ParameterError, match="dt"):
+        LQEnv(p, dt=0.0)
+
+
+def test_episode_length_and_out_of_bounds_truncation():
+    env = LQEnv(SCALAR["P3"], dt=0.05, horizon=1.0)
+    env.reset(seed=0)
+    n = 0
+    while True:
+        n += 1
+        _, _, _, trunc, _ = env.step(np.zeros(1))
+        if trunc:
+            break
+    assert n == 20
+    env = LQEnv(dict(SCALAR["P3"], A=5.0), obs_bound=3.0)  # diverging dynamics
+    env.reset(seed=0, options={"x0": [2.9]})
+    for _ in range(1000):
+        obs, _, _, trunc, info = env.step(np.zeros(1))
+        if trunc:
+            break
+    assert info["out_of_bounds"] and np.all(np.abs(obs) <= 3.0)
+
+
+def test_action_clipping_never_binds_for_the_test_policies():
+    """Clipping at the action scale changes no policy value here: with the optimal and the
+    trivial policy, over 10^6 steps on each test problem, no action is clipped (so the values
+    are unchanged exactly, well within 1e-6)."""
+    for c in SCALAR.values():
+        p = LQProblem(**c)
+        opt = solve(p).policy
+        triv = LinearGaussianPolicy(0.0, 0.0, float(opt.covariance[0, 0]))
+        for pol in (opt, triv):
+            venv = LQVectorEnv(100, p)
+            x, _ = venv.reset(seed=0)
+            rng = np.random.default_rng(0)
+            clipped = 0
+            for _ in range(10_000):
+                u = pol.sample(x[:, 0], seed=rng)
+                x, _, _, _, info = venv.step(u[:, None] / venv.action_scale)
+                clipped += int(np.sum(info["clipped"]))
+            assert clipped == 0
+
+
+@pytest.mark.parametrize("name", list(SCALAR))
+@pytest.mark.parametrize("learner", list(LEARNERS))
+def test_scalar_learners_gap_below_2_percent_at_20k_steps(name, learner):
+    p = LQProblem(**SCALAR[name])
+    for seed in (100, 101, 102):
+        res = LEARNERS[learner](LQVectorEnv(10, p, dt=0.01), seed)
+        assert res.env_steps <= 20_000
+        assert score_policy(p, res.policy).gap_left < 0.02
+
+
+@pytest.mark.parametrize("learner", list(LEARNERS))
+def test_two_state_learners_gap_below_2_percent_at_20k_steps(learner):
+    for seed in (100, 101, 102):
+        res = LEARNERS[learner](LQVectorEnv(10, TWO_STATE, dt=0.01), seed)
+        assert res.env_steps <= 20_000
+        assert score_policy(TWO_STATE, res.policy).gap_left < 0.02
+
+
+def test_same_seed_same_parameters_bit_for_bit():
+    p = LQProblem(**SCALAR["P1"])
+    a = q_learning(LQVectorEnv(10, p), QLearningConfig(seed=7))
+    b = q_learning(LQVectorEnv(10, p), QLearningConfig(seed=7))
+    assert np.array_equal(a.policy.mean_gain, b.policy.mean_gain)
+    assert np.array_equal(a.policy.covariance, b.policy.covariance)
+    c = actor_critic(LQVectorEnv(10, p), ActorCriticConfig(seed=7))
+    d = actor_critic(LQVectorEnv(10, p), ActorCriticConfig(seed=7))
+    assert np.array_equal(c.policy.mean_offset, d.policy.mean_offset)
+
+
+@pytest.mark.parametrize("which", ["optimal", "other"])
+def test_policy_evaluation_recovers_the_value(which):
+    """Martingale TD against the moment equations: the value at x0 in {-1, 0, 1} within a
+    tolerance that scales like 1/sqrt(steps) (checked at two budgets)."""
+    p = LQProblem(**SCALAR["P3"])
+    opt = solve(p).policy
+    pol = opt if which == "optimal" else LinearGaussianPolicy(-0.3, 0.1, 0.2)
+    exact = evaluate_policy(p, pol)
+    errs = []
+    for steps in (20_000, 320_000):
+        ests = [evaluate_policy_td(LQVectorEnv(20, p), pol, steps=steps, seed=s) for s in range(4)]
+        err = max(abs(e.value(x) - exact.value(x)) for e in ests for x in (-1.0, 0.0, 1.0))
+        errs.append(err)
+    assert errs[1] < 0.02 * max(1, abs(exact.value(1.0)))
+    assert errs[1] < errs[0] / 2  # 16x the data: the error falls (by about 4x in theory)
+
+
+def test_learner_errors_named():
+    with pytest.raises(ParameterError, match="alpha"):
+        actor_critic(LQVectorEnv(2, SCALAR["P1"]), ActorCriticConfig(alpha=1.5))
+    with pytest.raises(ParameterError, match="steps, rounds"):
+        q_learning(LQVectorEnv(2, SCALAR["P1"]), QLearningConfig(steps=3))
