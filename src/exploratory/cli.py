@@ -143,6 +143,10 @@ def _demo_states(p: LQProblem) -> np.ndarray:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     p = problem_from_args(args, DEMO_PROBLEM)
+    if not p.is_scalar:
+        raise UsageError(
+            "demo: the report is built for scalar problems; use `solve` for matrix ones"
+        )
     sol = solve(p)
     xs = _demo_states(p)
     v = np.asarray(sol.value(xs))
@@ -152,18 +156,24 @@ def cmd_demo(args: argparse.Namespace) -> int:
     cl = evaluate_policy(p, sol.classical.policy)
     reward_only = evaluate_policy(p, sol.policy, include_entropy=False)
     cost = np.asarray(cl.value(xs)) - np.asarray(reward_only.value(xs))
-    report = {
-        "problem": p.to_dict(),
-        "solution": sol.to_dict(),
-        "checks": {
-            "hjb_residual_max_relative": float(np.max(np.abs(res))),
-            "moment_value_minus_closed_form_max": float(np.max(np.abs(gap))),
-            "exploration_cost_from_moments": [float(np.min(cost)), float(np.max(cost))],
-            "exploration_cost_theorem_8": sol.exploration_cost,
-        },
+    checks = {
+        "hjb_residual_max_relative": float(np.max(np.abs(res))),
+        "moment_value_minus_closed_form_max": float(np.max(np.abs(gap))),
+        "exploration_cost_from_moments": [float(np.min(cost)), float(np.max(cost))],
+        "exploration_cost_theorem_8": sol.exploration_cost,
     }
+    report = None
+    if not args.no_report:
+        from .report import build_report
+
+        bar = ProgressBar("demo", enabled=None if not args.json else False)
+        report = build_report(p, args.out, quick=args.quick, progress=bar)
     if args.json:
-        print(json.dumps(report, indent=2))
+        out = {"problem": p.to_dict(), "solution": sol.to_dict(), "checks": checks}
+        if report:
+            out["report"] = str(report.path)
+            out["figures"] = report.figures
+        print(json.dumps(out, indent=2))
         return 0
     print("exploratory demo: the exploratory LQ problem of the seed, solved and checked\n")
     print(_solution_table(sol))
@@ -178,6 +188,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"  Theorem 8 (m lam / (2 rho)):                                          "
         f"{sol.exploration_cost:.12f}"
     )
+    if report:
+        print(f"\nreport: {report.path.resolve()} ({report.seconds:.1f} s)")
+        if not report.figures:
+            print("  (no figures: matplotlib is missing; pip install 'exploratory[demo]')")
     return 0
 
 
@@ -446,7 +460,10 @@ def build_parser() -> argparse.ArgumentParser:
     lp.set_defaults(func=cmd_learn)
     dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")
     _add_problem_args(dp)
-    dp.add_argument("--json", action="store_true", help="print the report as JSON")
+    dp.add_argument("--json", action="store_true", help="print the checks as JSON")
+    dp.add_argument("--out", default="exploratory-report", help="folder of the HTML report")
+    dp.add_argument("--quick", action="store_true", help="small budgets (for tests)")
+    dp.add_argument("--no-report", action="store_true", help="only solve and check")
     dp.set_defaults(func=cmd_demo)
     return ap
 

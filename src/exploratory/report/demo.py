@@ -1,0 +1,559 @@
+"""The sections of ``exploratory demo``: each computes its numbers and draws one figure.
+
+Every number that the report states is checked by an independent route. Closed forms are
+confirmed by Monte Carlo (with standard errors) and by the numerical HJB solver. The §2
+construction is checked against the exact moments of its scheme, and the learner is scored
+exactly by the moment equations.
+
+Figures need matplotlib (the ``demo`` extra). Without it, each section still returns its
+numbers and the report says how to get the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..evaluate import discrete_moments, evaluate_policy
+from ..examples import remark1_problem
+from ..hjb import solve_hjb
+from ..lq import solve
+from ..problem import LQProblem
+
+__all__ = ["Section", "SECTIONS", "have_matplotlib"]
+
+
+def have_matplotlib() -> bool:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@dataclass
+class Section:
+    """One part of the report: a title, its text, its numbers, and a figure file or None."""
+
+    key: str
+    title: str
+    text: str
+    numbers: dict[str, Any] = field(default_factory=dict)
+    figure: str | None = None
+
+
+def _fig(out: Path, name: str, draw: Callable[[Any], None], size=(6.4, 4.0)) -> str | None:
+    if not have_matplotlib():
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=size, constrained_layout=True)
+    draw(ax)
+    path = out / f"{name}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def _scalar(p: LQProblem) -> dict[str, float]:
+    return {k: float(np.ravel(getattr(p, k))[0]) for k in "ABCDMRNPQ"}
+
+
+# -- sections ---------------------------------------------------------------------------------
+def closed_form(p: LQProblem, out: Path, quick: bool) -> Section:
+    from ..simulate import mc_value
+
+    sol = solve(p)
+    x = np.linspace(-3, 3, 121)
+    res = np.abs(sol.hjb_residual(x)) / np.maximum(1, np.abs(p.rho * sol.value(x)))
+    hjb = solve_hjb(p, domain=(-6, 6), points=1601)
+    inner = np.abs(hjb.x) <= 3
+    hjb_err = float(np.max(np.abs(hjb.value - sol.value(hjb.x))[inner]))
+    paths = 20_000 if quick else 100_000
+    mc = {}
+    for x0 in (-1.0, 1.0):
+        r = mc_value(p, sol.policy, x0, paths=paths, dt=0.01, seed=1)
+        mc[str(x0)] = {
+            "V": float(sol.value(x0)),
+            "mc": r.value,
+            "stderr": r.stderr,
+            "E_estimator": r.discrete_exact,
+            "z": (r.value - r.discrete_exact) / r.stderr,
+        }
+    mean, sd = sol.policy.mean(x), math.sqrt(sol.policy.cov(0.0))
+
+    def draw(ax):
+        ax.plot(x, sol.value(x), label="value V(x)", color="k")
+        ax.plot(x, mean, label="mean of π*(·|x)", color="C0")
+        ax.fill_between(
+            x,
+            mean - 2 * sd,
+            mean + 2 * sd,
+            color="C0",
+            alpha=0.2,
+            label="mean ± 2 sd (exploration)",
+        )
+        ax.plot(x, sol.classical.policy.mean(x), "--", color="C3", label="classical u*(x)")
+        ax.set_xlabel("state x")
+        ax.set_ylabel("value / action u")
+        ax.set_title("Theorem 4: value and optimal Gaussian feedback")
+        ax.legend(fontsize=8)
+
+    return Section(
+        "closed_form",
+        "The closed-form solution (Theorem 4)",
+        "The value function, and the optimal Gaussian feedback as a mean line with a ±2 sd "
+        "band, against the classical control. The mean coincides with the classical control "
+        "(Theorem 7). The HJB residual is measured through the Gaussian Hamiltonian. As "
+        "independent checks, the numerical HJB solver and Monte Carlo of the optimal policy "
+        "(where E[estimator] is the exact expectation of the estimator at this dt) must agree "
+        "with the closed form.",
+        {
+            "k2": sol.k2,
+            "k1": sol.k1,
+            "k0": sol.k0,
+            "mean_gain": float(sol.policy.mean_gain[0, 0]),
+            "mean_offset": float(sol.policy.mean_offset[0]),
+            "variance": sol.policy.cov(0.0),
+            "hjb_residual_max_relative": float(np.max(res)),
+            "numerical_hjb_minus_closed_form_max_inner": hjb_err,
+            "numerical_hjb_max_peclet": hjb.max_peclet,
+            "monte_carlo": mc,
+        },
+        _fig(out, "closed_form", draw),
+    )
+
+
+def separation(p: LQProblem, out: Path, quick: bool) -> Section:
+    lams = np.geomspace(0.01, 2.0, 12)
+    sols = [solve(p.replace(lam=float(lam))) for lam in lams]
+    gains = [float(s.policy.mean_gain[0, 0]) for s in sols]
+    offs = [float(s.policy.mean_offset[0]) for s in sols]
+    var = np.array([s.policy.cov(0.0) for s in sols])
+    slope = float(np.polyfit(lams, var, 1)[0])
+    n_eff = float(sols[0].N_eff)
+
+    def draw(ax):
+        ax.plot(lams, var, "o-", label="variance of π* (exploration)")
+        ax.plot(lams, lams / n_eff, "k:", label="λ / (N − k2 D²)")
+        ax2 = ax.twinx()
+        ax2.plot(lams, gains, "s--", color="C2", label="mean gain θ1")
+        ax2.plot(lams, offs, "^--", color="C3", label="mean offset θ2")
+        ax.set_xlabel("temperature λ")
+        ax.set_ylabel("variance")
+        ax2.set_ylabel("mean parameters (flat in λ)")
+        ax.set_title("Exploitation (mean) and exploration (variance) separate")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left")
+
+    return Section(
+        "separation",
+        "Separation of exploitation and exploration",
+        "The mean of π* does not move with λ, and the variance grows linearly in λ with slope "
+        "1/(N − k2 D²) (Theorem 4).",
+        {
+            "lam": lams.tolist(),
+            "gain_spread": float(np.ptp(gains)),
+            "offset_spread": float(np.ptp(offs)),
+            "variance_slope": slope,
+            "1/(N - k2 D^2)": 1.0 / n_eff,
+        },
+        _fig(out, "separation", draw),
+    )
+
+
+COUNTEREXAMPLE = dict(
+    A=0.25, B=-0.4, C=0.75, M=0.1, R=0.17, N=0.55, P=0.0, Q=0.0, rho=1.15, lam=0.1
+)
+
+
+def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
+    Ds = np.linspace(0.0, 2.0, 41)
+    base = _scalar(p)
+    v_demo, v_cx, holds = [], [], []
+    for D in Ds:
+        v_demo.append(solve(p.replace(D=float(D))).policy.cov(0.0))
+        s = solve(LQProblem(**COUNTEREXAMPLE, D=float(D)))
+        v_cx.append(s.policy.cov(0.0))
+        holds.append(bool(s.conditions.all_hold))
+    v_cx = np.array(v_cx)
+    rising = [float(D) for D, dv in zip(Ds[1:], np.diff(v_cx)) if dv > 0]
+
+    def draw(ax):
+        ax.plot(Ds, v_demo, label="demo problem")
+        ax.axhline(p.lam / base["N"], color="C0", ls=":", label="λ/N (demo)")
+        ax.plot(Ds, v_cx, color="C3", label="counterexample (Theorem 4's hypotheses hold)")
+        ax.axhline(
+            COUNTEREXAMPLE["lam"] / COUNTEREXAMPLE["N"],
+            color="C3",
+            ls=":",
+            label="λ/N (counterexample)",
+        )
+        if rising:
+            ax.axvspan(
+                min(rising), max(rising), color="C3", alpha=0.1, label="variance rises with D"
+            )
+        ax.set_xlabel("D (control in the volatility)")
+        ax.set_ylabel("exploration variance λ/(N − k2 D²)")
+        ax.set_title("'The greater D, the smaller the variance': not in general")
+        ax.legend(fontsize=7)
+
+    return Section(
+        "variance_vs_D",
+        "Exploration variance against D, beside λ/N",
+        "The seed claims that the greater D is, the smaller the exploration variance. Under "
+        "Theorem 4's hypotheses (k2 < 0) the variance is below λ/N for D ≠ 0, but it is not "
+        "monotone in D. On the demo problem the claim holds; on the counterexample "
+        "(docs/departures.md §7), all of whose hypotheses hold, the variance rises over the "
+        "shaded range of D.",
+        {
+            "D": Ds.tolist(),
+            "variance_demo": v_demo,
+            "variance_counterexample": v_cx.tolist(),
+            "counterexample_hypotheses_hold_for_D>=0.2": all(
+                h for D, h in zip(Ds, holds) if D >= 0.2
+            ),
+            "D_where_variance_rises": rising,
+            "demo_monotone": bool(np.all(np.diff(v_demo) <= 0)),
+        },
+        _fig(out, "variance_vs_D", draw),
+    )
+
+
+def exploration_cost(p: LQProblem, out: Path, quick: bool) -> Section:
+    from ..simulate import mc_value
+
+    lams = np.array([0.05, 0.2, 0.5, 1.0]) if quick else np.array([0.02, 0.05, 0.1, 0.2, 0.5, 1.0])
+    x0, dt = 0.5, 0.01
+    paths = 20_000 if quick else 60_000
+    rows = []
+    for lam in lams:
+        q = p.replace(lam=float(lam))
+        sol = solve(q)
+        cl = mc_value(q, sol.classical.policy, x0, paths=paths, dt=dt, seed=3)
+        ex = mc_value(q, sol.policy, x0, paths=paths, dt=dt, seed=3)
+        g = math.exp(-q.rho * dt)
+        ent = q.lam * float(sol.policy.entropy(0.0)) * dt * (1 - g**ex.steps) / (1 - g)
+        cost = cl.value - (ex.value - ent)
+        exact_disc = cl.discrete_exact - (ex.discrete_exact - ent)
+        rows.append(
+            {
+                "lam": float(lam),
+                "theorem_8": q.lam / (2 * q.rho),
+                "mc": cost,
+                "ci95": 1.96 * math.hypot(cl.stderr, ex.stderr),
+                "exact_discrete": exact_disc,
+            }
+        )
+
+    def draw(ax):
+        ax.plot(lams, lams / (2 * p.rho), "k-", label="Theorem 8: λ/(2ρ)")
+        ax.errorbar(
+            [r["lam"] for r in rows],
+            [r["mc"] for r in rows],
+            yerr=[r["ci95"] for r in rows],
+            fmt="o",
+            color="C1",
+            capsize=3,
+            label="Monte Carlo, 95 % CI (dt = 0.01)",
+        )
+        ax.set_xlabel("temperature λ")
+        ax.set_ylabel("V_cl − (V − entropy part)")
+        ax.set_title("The cost of exploration")
+        ax.legend(fontsize=8)
+
+    return Section(
+        "exploration_cost",
+        "The cost of exploration (Theorem 8)",
+        "V_cl(x0) − (V(x0) − λ E∫e^{−ρt} H dt) at x0 = 0.5, against λ/(2ρ). The Monte Carlo "
+        "points come from two simulations: the classical Dirac policy (entropy-free objective) "
+        "and the optimal Gaussian. Both are truncated at 12/ρ and use Euler with dt = 0.01, "
+        "whose exact expectation is also given.",
+        {"x0": x0, "rows": rows},
+        _fig(out, "exploration_cost", draw),
+    )
+
+
+def vanishing(p: LQProblem, out: Path, quick: bool) -> Section:
+    lams = np.geomspace(1e-8, 1.0, 17)
+    x = np.linspace(-2, 2, 9)
+    cl = evaluate_policy(p, solve(p).classical.policy).value(x)  # classical value, moments
+    gaps, var = [], []
+    for lam in lams:
+        s = solve(p.replace(lam=float(lam)))
+        gaps.append(float(np.max(np.abs(s.value(x) - cl))))
+        var.append(s.policy.cov(0.0))
+
+    def draw(ax):
+        ax.loglog(lams, gaps, "o-", label="max |V_λ − V_cl| on [−2, 2]")
+        ax.loglog(lams, var, "s-", label="variance of π*_λ (W2² to the Dirac)")
+        ax.set_xlabel("temperature λ")
+        ax.set_title("Vanishing exploration (Theorem 9)")
+        ax.legend(fontsize=8)
+
+    return Section(
+        "vanishing",
+        "Vanishing exploration (Theorem 9)",
+        "As λ → 0, π* tends to the Dirac measure at the classical control (its variance, the "
+        "squared Wasserstein-2 distance, is linear in λ), and V_λ tends to V_cl, like "
+        "λ|ln λ|. V_cl is computed independently here, from the moment equations of the "
+        "classical feedback.",
+        {"lam": lams.tolist(), "value_gap": gaps, "variance": var},
+        _fig(out, "vanishing", draw),
+    )
+
+
+def remark6(p: LQProblem, out: Path, quick: bool) -> Section:
+    from ..simulate import get_scheme, simulate_block
+
+    q = p.replace(C=0.8)  # strongly multiplicative noise makes the effect visible
+    sol = solve(q)
+    n = 20_000 if quick else 100_000
+    rng = np.random.default_rng(6)
+    t, dt = 1.0, 0.01
+    steps = int(round(t / dt))
+    _, xT, _ = simulate_block(
+        q, sol.policy, rng, n, steps, np.array([2.0]), dt, get_scheme("euler"), "exploratory", False
+    )
+    u = sol.policy.sample(xT[:, 0], seed=rng)
+    mu, sd = float(u.mean()), float(u.std())
+    skew = float(np.mean(((u - mu) / sd) ** 3))
+    kurt = float(np.mean(((u - mu) / sd) ** 4) - 3)
+    se_skew, se_kurt = math.sqrt(6 / n), math.sqrt(24 / n)
+
+    def draw(ax):
+        ax.hist(u, bins=120, density=True, alpha=0.6, label=f"action u at t = {t:g} (x0 = 2)")
+        g = np.linspace(u.min(), u.max(), 400)
+        ax.plot(
+            g,
+            np.exp(-0.5 * ((g - mu) / sd) ** 2) / (sd * math.sqrt(2 * math.pi)),
+            "k",
+            label="best-fitting Gaussian",
+        )
+        ax.set_xlabel("action u")
+        ax.set_ylabel("density")
+        ax.set_title(
+            f"Remark 6: open-loop action law (skew {skew:.2f}, excess kurtosis {kurt:.2f})"
+        )
+        ax.legend(fontsize=8)
+
+    return Section(
+        "remark6",
+        "Remark 6: the open-loop action law is not Gaussian",
+        "Under the Gaussian feedback π*(·|x), the action at a fixed time t, u_t ~ π*(·|X_t), "
+        "mixes Gaussians over the (non-Gaussian) law of X_t. It is shown for the demo problem "
+        "with C = 0.8, where the closed loop's noise is strongly multiplicative; with the "
+        "demo's C = 0.2 the law of X_t, and so of u_t, is close to Gaussian. Skewness and "
+        "excess kurtosis are given with their standard errors under normality (√(6/n), "
+        "√(24/n)).",
+        {
+            "problem": "demo problem with C = 0.8",
+            "paths": n,
+            "t": t,
+            "skewness": skew,
+            "skewness_se": se_skew,
+            "excess_kurtosis": kurt,
+            "excess_kurtosis_se": se_kurt,
+        },
+        _fig(out, "remark6", draw),
+    )
+
+
+def relaxed_construction(p: LQProblem, out: Path, quick: bool) -> Section:
+    from ..simulate import mc_value
+
+    sol = solve(p)
+    x0, T = 1.0, 2.0
+    Ns = [10, 100, 1000, 10_000] if quick else [10, 100, 1000, 10_000, 100_000]
+    rows = []
+    for dt in (0.04, 0.01):
+        steps = int(round(T / dt))
+        e1, e2 = discrete_moments(p, sol.policy, x0, dt=dt, steps=steps)
+        s1, s2 = discrete_moments(p, sol.policy, x0, dt=dt, steps=steps, mode="sampled")
+        for Ncop in Ns:
+            r = mc_value(
+                p,
+                sol.policy,
+                x0,
+                paths=Ncop,
+                dt=dt,
+                horizon=T,
+                seed=11,
+                mode="sampled",
+                antithetic=False,
+                block_size=max(2, min(4096, Ncop)),
+            )
+            rows.append(
+                {
+                    "dt": dt,
+                    "copies": Ncop,
+                    "second_moment": r.terminal_second,
+                    "se": r.terminal_second_se,
+                    "exploratory_exact": e2,
+                    "floor": abs(s2 - e2),
+                    "error": abs(r.terminal_second - e2),
+                }
+            )
+    ev = evaluate_policy(p, sol.policy)
+    _, m2 = ev.moments(x0, T)
+
+    def draw(ax):
+        for dt, c in ((0.04, "C0"), (0.01, "C1")):
+            rr = [r for r in rows if r["dt"] == dt]
+            ax.loglog(
+                [r["copies"] for r in rr],
+                [r["error"] for r in rr],
+                "o-",
+                color=c,
+                label=f"|E_N[X_T²] − exploratory|, dt = {dt}",
+            )
+            ax.axhline(rr[0]["floor"], color=c, ls=":", label=f"O(dt) floor, dt = {dt}")
+        ax.loglog(
+            Ns,
+            [2 * rows[0]["se"] * math.sqrt(rows[0]["copies"] / k) for k in Ns],
+            "k--",
+            label="Monte Carlo ∝ 1/√N",
+        )
+        ax.set_xlabel("number of sampled-action copies N")
+        ax.set_ylabel("error in the second moment at T = 2")
+        ax.set_title("§2: N copies with sampled actions → exploratory dynamics")
+        ax.legend(fontsize=7)
+
+    return Section(
+        "relaxed_construction",
+        "The relaxed-control construction of §2",
+        "N copies of the classical system, each driven by actions sampled from π* at every "
+        "step, against the exploratory SDE. The error in E[X_T²] falls like 1/√N, down to an "
+        "O(dt) floor (computed exactly, dotted) that shrinks with dt; more copies shrink only "
+        "the Monte Carlo part.",
+        {"x0": x0, "T": T, "rows": rows, "continuous_second_moment": m2},
+        _fig(out, "relaxed_construction", draw),
+    )
+
+
+def learning(p: LQProblem, out: Path, quick: bool) -> Section:
+    try:
+        from ..learn.env import LQVectorEnv
+        from ..learn.q_learning import QLearningConfig, q_learning
+        from ..learn.scoring import score_policy
+    except ImportError:
+        return Section(
+            "learning",
+            "Learning",
+            "The learning extra is not installed: pip install 'exploratory[learn]'.",
+        )
+    budgets = (
+        [1000, 2000, 5000, 10_000, 20_000] if quick else [1000, 2000, 5000, 10_000, 20_000, 50_000]
+    )
+    seeds = (0, 1) if quick else (0, 1, 2)
+    curves = {}
+    for seed in seeds:
+        curves[seed] = []
+        for K in budgets:
+            res = q_learning(LQVectorEnv(10, p, dt=0.05), QLearningConfig(steps=K, seed=seed))
+            curves[seed].append(score_policy(p, res.policy).gap_left)
+    sac_note = "SAC: see benchmarks/results/learning_vs_sac.md (not run live by the demo)."
+    sac_points = None
+    root = Path(__file__).resolve().parents[3] / "benchmarks" / "results" / "learning_vs_sac.json"
+    if root.exists():
+        try:
+            d = json.loads(root.read_text())
+            live = [r for runs in d.get("sac_live", {}).values() for r in runs]
+            if live:
+                sac_points = [(r["steps"], r["gap_left_of_fit"]) for r in live]
+                sac_note = (
+                    "SAC points: from the committed benchmark results "
+                    "(benchmarks/results/learning_vs_sac.json), not run live."
+                )
+        except (ValueError, KeyError):
+            pass
+
+    def draw(ax):
+        for seed, g in curves.items():
+            ax.loglog(budgets, g, "o-", alpha=0.8, label=f"q-learning, seed {seed}")
+        if sac_points:
+            ax.loglog(*zip(*sac_points), "kx", ms=9, label="SAC (committed benchmark)")
+        ax.axhline(0.01, color="grey", ls=":", label="1 % gap")
+        ax.set_xlabel("environment steps (dt = 0.05)")
+        ax.set_ylabel("gap left (exact)")
+        ax.set_title("Learning the optimal exploratory policy")
+        ax.legend(fontsize=7)
+
+    return Section(
+        "learning",
+        "Learning: the model-free learner's curve",
+        "The gap left E[V* − J]/E[V* − J0] of the learned policy, exact from the moment "
+        "equations, against environment steps. " + sac_note,
+        {
+            "budgets": budgets,
+            "gap_left": {str(k): v for k, v in curves.items()},
+            "sac": sac_points,
+            "sac_source": sac_note,
+        },
+        _fig(out, "learning", draw),
+    )
+
+
+def hjb_nonlinear(p: LQProblem, out: Path, quick: bool) -> Section:
+    nl = remark1_problem()
+    sol = solve_hjb(nl, domain=(-6, 6), points=1601)
+    # the same grid for both Hamiltonians isolates the quadrature
+    u = np.linspace(-8, 8, 801)
+    g = solve_hjb(nl, domain=(-6, 6), points=801)
+    q = solve_hjb(nl, domain=(-6, 6), points=801, u_grid=u, hamiltonian="quadrature")
+    inner = np.abs(q.x) <= 3
+    agree = float(np.max(np.abs(q.mean - g.mean)[inner]))
+    x = sol.x
+
+    def draw(ax):
+        ax.plot(x, sol.value, "k", label="v(x)")
+        ax.plot(x, sol.mean, "C0", label="mean of π*(·|x)")
+        ax2 = ax.twinx()
+        ax2.plot(x, sol.variance, "C3", label="variance (state-dependent)")
+        ax.set_xlabel("state x")
+        ax.set_ylabel("value / mean")
+        ax2.set_ylabel("variance")
+        ax.set_title("Numerical HJB, a nonlinear Remark-1 problem")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="lower center")
+
+    return Section(
+        "hjb_nonlinear",
+        "The numerical HJB solution of a nonlinear problem",
+        "dx = (−x/2 + 0.3 sin x + u)dt + (0.2x + 0.3u)dW, r = (−1/2 − 0.3 tanh²x)u² − 0.1xu − "
+        "(x²/2 + 0.2 cos x). The optimal feedback is Gaussian with a state-dependent variance "
+        "(Remark 1). Solved with the Gaussian Hamiltonian, and again with control-grid "
+        "quadrature, which finds the same mean by itself.",
+        {
+            "residual": sol.residual,
+            "iterations": sol.iterations,
+            "variance_min": float(sol.variance.min()),
+            "variance_max": float(sol.variance.max()),
+            "quadrature_vs_gaussian_mean_max_inner": agree,
+        },
+        _fig(out, "hjb_nonlinear", draw),
+    )
+
+
+SECTIONS = [
+    closed_form,
+    separation,
+    variance_vs_D,
+    exploration_cost,
+    vanishing,
+    remark6,
+    relaxed_construction,
+    learning,
+    hjb_nonlinear,
+]
