@@ -48,7 +48,9 @@ class Section:
     figure: str | None = None
 
 
-def _fig(out: Path, name: str, draw: Callable[[Any], None], size=(6.4, 4.0)) -> str | None:
+def _fig(
+    out: Path, name: str, draw: Callable[[Any], None], size=(6.4, 4.0), ncols: int = 1
+) -> str | None:
     if not have_matplotlib():
         return None
     import matplotlib
@@ -56,7 +58,7 @@ def _fig(out: Path, name: str, draw: Callable[[Any], None], size=(6.4, 4.0)) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=size, constrained_layout=True)
+    fig, ax = plt.subplots(1, ncols, figsize=size, constrained_layout=True)
     draw(ax)
     path = out / f"{name}.png"
     fig.savefig(path, dpi=110)
@@ -142,19 +144,21 @@ def separation(p: LQProblem, out: Path, quick: bool) -> Section:
     slope = float(np.polyfit(lams, var, 1)[0])
     n_eff = float(sols[0].N_eff)
 
-    def draw(ax):
-        ax.plot(lams, var, "o-", label="variance of π* (exploration)")
+    def draw(axes):
+        ax, ax2 = axes
+        ax.plot(lams, var, "o-", label="variance of π*")
         ax.plot(lams, lams / n_eff, "k:", label="λ / (N − k2 D²)")
-        ax2 = ax.twinx()
-        ax2.plot(lams, gains, "s--", color="C2", label="mean gain θ1")
-        ax2.plot(lams, offs, "^--", color="C3", label="mean offset θ2")
         ax.set_xlabel("temperature λ")
-        ax.set_ylabel("variance")
-        ax2.set_ylabel("mean parameters (flat in λ)")
-        ax.set_title("Exploitation (mean) and exploration (variance) separate")
-        h1, l1 = ax.get_legend_handles_labels()
-        h2, l2 = ax2.get_legend_handles_labels()
-        ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper left")
+        ax.set_ylabel("variance (exploration)")
+        ax.set_title("Variance: linear in λ")
+        ax.legend(fontsize=8)
+        ax2.plot(lams, gains, "s-", color="C2", label="mean gain θ1")
+        ax2.plot(lams, offs, "^-", color="C3", label="mean offset θ2")
+        ax2.set_xscale("log")
+        ax2.set_xlabel("temperature λ (log scale)")
+        ax2.set_ylabel("mean parameters (exploitation)")
+        ax2.set_title("Mean: independent of λ")
+        ax2.legend(fontsize=8)
 
     return Section(
         "separation",
@@ -168,7 +172,7 @@ def separation(p: LQProblem, out: Path, quick: bool) -> Section:
             "variance_slope": slope,
             "1/(N - k2 D^2)": 1.0 / n_eff,
         },
-        _fig(out, "separation", draw),
+        _fig(out, "separation", draw, size=(9.0, 3.8), ncols=2),
     )
 
 
@@ -307,7 +311,8 @@ def vanishing(p: LQProblem, out: Path, quick: bool) -> Section:
         "As λ → 0, π* tends to the Dirac measure at the classical control (its variance, the "
         "squared Wasserstein-2 distance, is linear in λ), and V_λ tends to V_cl, like "
         "λ|ln λ|. V_cl is computed independently here, from the moment equations of the "
-        "classical feedback.",
+        "classical feedback. The dip near λ = 0.16 is where V_λ − V_cl = (λ/2ρ) ln(2πλ/(N − "
+        "k2 D²)) changes sign, at λ = (N − k2 D²)/(2π).",
         {"lam": lams.tolist(), "value_gap": gaps, "variance": var},
         _fig(out, "vanishing", draw),
     )
