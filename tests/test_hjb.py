@@ -204,8 +204,7 @@ def test_boundary_rows_are_exact_on_quadratics():
     """The HJB equation holds at the end nodes with one-sided second-order stencils, exact on
     quadratics: on an LQ problem the error over the *whole* domain, boundary nodes included,
     is at round-off, even on a small domain."""
-    p = LQProblem(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0,
-                  lam=0.2)
+    p = LQProblem(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2)
     V = solve(p).value
     for dom in ((-8, 8), (-2, 3)):
         sol = solve_hjb(p, domain=dom, points=1601)

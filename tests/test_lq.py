@@ -386,3 +386,22 @@ def test_classical_value_from_dirac_moments(scalar_problem):
     sol = solve(scalar_problem)
     ev = evaluate_policy(scalar_problem, DiracPolicy(sol.classical.gain, sol.classical.offset))
     assert np.allclose(ev.value(XS), sol.classical.value(XS), atol=1e-11)
+
+
+def test_riccati_refusal_is_genuine_loss_of_stabilisability():
+    """Scaling the noise up, the closed-loop rate rises towards 0 and K2 diverges: the
+    stabilising solution ceases to exist, so the solver's refusal beyond is genuine."""
+    p = LQProblem.random(4, 1, 3, seed=np.random.default_rng(413), unstable=True)
+
+    def scaled(s):
+        return p.replace(C=(s * p.C).tolist(), D=(s * p.D).tolist())
+
+    rates, sizes = [], []
+    for s in (0.6, 0.9, 1.1, 1.2):
+        sol = solve(scaled(s))
+        rates.append(sol.closed_loop_rate)
+        sizes.append(float(np.max(np.abs(sol.k2))))
+    assert np.all(np.diff(rates) > 0) and rates[-1] > -0.1
+    assert np.all(np.diff(sizes) > 0) and sizes[-1] > 5 * sizes[0]
+    with pytest.raises(NotSolvableError, match="Riccati"):
+        solve(scaled(1.3))

@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..policy import LinearGaussianPolicy
-from .critic import Transitions
+from .critic import StabilityCheck, Transitions, fit_critic, natural_step
 from .env import LQVectorEnv
 
 __all__ = ["Rollout", "collect", "explore", "LearnResult", "LearnerConfig", "learning_loop"]
@@ -107,9 +108,6 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
     stay inside the box. Without a model it cannot certify admissibility, but this rules out
     the diverging policies it can observe.
     """
-    from ..errors import ParameterError
-    from .critic import StabilityCheck, Transitions, fit_critic, natural_step
-
     if cfg.rounds < 1 or cfg.steps < 2 * (cfg.rounds + 1) * env.num_envs:
         raise ParameterError(
             "steps, rounds", "need rounds >= 1 and steps >= 2 (rounds + 1) num_envs"
