@@ -151,3 +151,53 @@ def test_learner_errors_named():
         actor_critic(LQVectorEnv(2, SCALAR["P1"]), ActorCriticConfig(alpha=1.5))
     with pytest.raises(ParameterError, match="steps, rounds"):
         q_learning(LQVectorEnv(2, SCALAR["P1"]), QLearningConfig(steps=3))
+
+
+def _robust_se(F, y):
+    """OLS coefficients and White's heteroskedasticity-robust standard errors."""
+    coef, *_ = np.linalg.lstsq(F, y, rcond=None)
+    e = y - F @ coef
+    inv = np.linalg.inv(F.T @ F)
+    cov = inv @ (F.T * e**2) @ F @ inv
+    return coef, np.sqrt(np.diag(cov))
+
+
+def test_plug_in_estimates_the_model():
+    """The reward coefficients are exact (noise-free regression). The drift and the noise
+    tensor C^2, CD, D^2 agree with the truth within 4 robust standard errors of their
+    regressions."""
+    from exploratory.learn.critic import Transitions, _quad_features
+    from exploratory.learn.plug_in import estimate_problem
+    from exploratory.learn.rollout import Rollout, collect
+
+    p = LQProblem(**SCALAR["P1"])
+    env = LQVectorEnv(20, p)
+    obs, _ = env.reset(seed=0)
+    ro = Rollout(env, obs, np.random.default_rng(1))
+    data = Transitions.empty(1, 1)
+    collect(ro, LinearGaussianPolicy(np.zeros((1, 1)), np.zeros(1), np.eye(1)), 200_000, data)
+    est = estimate_problem(data, env.dt, p.rho, p.lam)
+    for k in "MRNPQ":
+        assert np.allclose(getattr(est, k), getattr(p, k), atol=1e-8), k
+    z = np.concatenate([data.x, data.u], axis=1)
+    dX = (data.xn - data.x)[:, 0]
+    F1 = np.concatenate([np.ones((len(data), 1)), z], axis=1)
+    _, se1 = _robust_se(F1, dX / env.dt)
+    assert abs(est.A[0, 0] - p.A[0, 0]) < 4 * se1[1]
+    assert abs(est.B[0, 0] - p.B[0, 0]) < 4 * se1[2]
+    _, se2 = _robust_se(_quad_features(z), dX**2 / env.dt)  # monomials 1, x, u, x^2, xu, u^2
+    C, D = est.C[:, 0, 0], est.D[:, 0, 0]
+    c, d = float(p.C.ravel()[0]), float(p.D.ravel()[0])
+    assert abs(np.sum(C * C) - c * c) < 4 * se2[3]
+    assert abs(2 * np.sum(C * D) - 2 * c * d) < 4 * se2[4]
+    assert abs(np.sum(D * D) - d * d) < 4 * se2[5]
+
+
+@pytest.mark.parametrize("name", ["P1", "P2", "P3"])
+def test_plug_in_reference_learner(name):
+    from exploratory.learn.plug_in import PlugInConfig, plug_in
+
+    p = LQProblem(**SCALAR[name])
+    for seed in (100, 101):
+        res = plug_in(LQVectorEnv(10, p), PlugInConfig(seed=seed))
+        assert res.env_steps <= 20_000 and score_policy(p, res.policy).gap_left < 0.02

@@ -344,7 +344,7 @@ def cmd_hjb(args: argparse.Namespace) -> int:
     return 0
 
 
-ALGORITHMS = ("q-learning", "actor-critic", "sac")
+ALGORITHMS = ("q-learning", "actor-critic", "plug-in", "sac")
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
@@ -370,6 +370,10 @@ def cmd_learn(args: argparse.Namespace) -> int:
         env = LQVectorEnv(10, p, dt=args.dt)
         if args.algorithm == "q-learning":
             res = q_learning(env, QLearningConfig(steps=args.steps, seed=args.seed), progress=bar)
+        elif args.algorithm == "plug-in":
+            from .learn.plug_in import PlugInConfig, plug_in
+
+            res = plug_in(env, PlugInConfig(steps=args.steps, seed=args.seed), progress=bar)
         else:
             res = actor_critic(
                 env, ActorCriticConfig(steps=args.steps, seed=args.seed), progress=bar

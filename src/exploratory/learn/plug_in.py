@@ -1,0 +1,137 @@
+"""Model-based plug-in learner: estimate the LQ model from the same interaction, then solve it.
+
+This is a reference point for the model-free learners, not a replacement. It uses the same
+environment, budget and knowledge (lam, rho, dt).
+
+1. **Reward.** The environment returns r(x, u) dt, which has no noise. Regressing r on the
+   quadratic monomials of z = (x, u) recovers M, R, N, P and Q exactly, given enough distinct
+   samples.
+2. **Drift.** Regress dX/dt on (1, x, u) by least squares, which gives A and B. This is the
+   noisy part: its error is about sigma/sqrt(total time).
+3. **Noise.** The LQ solution depends on C_j, D_j only through the tensor
+   W[(a,i),(b,l)] = sum_j G_j[a,i] G_j[b,l], with G_j = [C_j D_j]. The quadratic variation
+   dX dX'/dt, regressed on the quadratic monomials of z, estimates W directly.
+   Eigendecomposing the PSD part of W, W = sum_j w_j g_j g_j', gives factors G_j = sqrt(w_j) g_j
+   that reproduce it, and hence the same Riccati equation.
+4. Solve the estimated problem in closed form (Theorem 4, or the Riccati solver).
+
+Rounds: a warm-up with N(0, explore_variance I). Each further round collects with the current
+certainty-equivalent optimum (its mean; exploration variance at least explore_variance) and
+re-estimates on all data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ExploratoryError
+from ..lq import solve
+from ..policy import LinearGaussianPolicy
+from ..problem import LQProblem
+from .critic import Transitions, _quad_features
+from .env import LQVectorEnv
+from .rollout import LearnResult, Rollout, collect, explore
+
+__all__ = ["PlugInConfig", "plug_in", "estimate_problem"]
+
+
+@dataclass
+class PlugInConfig:
+    """Configuration of :func:`plug_in`.
+
+    Attributes:
+        steps: total environment steps.
+        rounds: estimation rounds (the first is the warm-up with the zero-mean policy).
+        explore_variance: minimum exploration variance of the behaviour policy.
+        seed: seeds the environment and the action noise.
+    """
+
+    steps: int = 20_000
+    rounds: int = 3
+    explore_variance: float = 1.0
+    seed: int = 0
+
+
+def estimate_problem(data: Transitions, dt: float, rho: float, lam: float) -> LQProblem:
+    """The LQ problem estimated from transitions (module docstring, steps 1-3)."""
+    n, m = data.x.shape[1], data.u.shape[1]
+    k = n + m
+    z = np.concatenate([data.x, data.u], axis=1)
+    F2 = _quad_features(z)
+    iu, ju = np.triu_indices(k)
+    # 1. reward: r = -(1/2 z'Hz + g'z + c), H = [[M, R], [R', N]]
+    coef, *_ = np.linalg.lstsq(F2, data.rdt / dt, rcond=None)
+    H = np.zeros((k, k))
+    for r, (i, j) in enumerate(zip(iu, ju)):
+        H[i, j] = H[j, i] = -coef[1 + k + r] if i != j else -2 * coef[1 + k + r]
+    g = -coef[1 : 1 + k]
+    M, R, N = H[:n, :n], H[:n, n:], H[n:, n:]
+    # 2. drift
+    F1 = np.concatenate([np.ones((len(data), 1)), z], axis=1)
+    dX = data.xn - data.x
+    c1, *_ = np.linalg.lstsq(F1, dX / dt, rcond=None)
+    A, B = c1[1 : 1 + n].T, c1[1 + n :].T
+    # 3. noise tensor from the quadratic variation
+    target = (dX[:, :, None] * dX[:, None, :]).reshape(len(data), n * n) / dt
+    c2, *_ = np.linalg.lstsq(F2, target, rcond=None)
+    quad = c2[1 + k :]
+    Wt = np.zeros((n, n, k, k))
+    for r, (i, j) in enumerate(zip(iu, ju)):
+        q = quad[r].reshape(n, n)
+        if i == j:
+            Wt[:, :, i, i] = q
+        else:
+            Wt[:, :, i, j] = Wt[:, :, j, i] = 0.5 * q
+    W = Wt.transpose(0, 2, 1, 3).reshape(n * k, n * k)  # [(a,i),(b,l)]
+    W = 0.5 * (W + W.T)
+    vals, vecs = np.linalg.eigh(W)
+    keep = vals > 1e-10 * max(1.0, vals.max())
+    G = [np.sqrt(v) * vecs[:, i].reshape(n, k) for i, v in zip(np.where(keep)[0], vals[keep])]
+    if not G:
+        G = [np.zeros((n, k))]
+    C = [Gj[:, :n] for Gj in G]
+    D = [Gj[:, n:] for Gj in G]
+    return LQProblem(
+        A=A,
+        B=B,
+        C=C,
+        D=D,
+        M=0.5 * (M + M.T),
+        R=R,
+        N=0.5 * (N + N.T),
+        P=g[:n],
+        Q=g[n:],
+        rho=rho,
+        lam=lam,
+    )
+
+
+def plug_in(env: LQVectorEnv, config: PlugInConfig | None = None, progress=None) -> LearnResult:
+    """Estimate the model from the environment, then solve it (module docstring)."""
+    cfg = config or PlugInConfig()
+    n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+    env_seed, act_seed = np.random.SeedSequence(cfg.seed).spawn(2)
+    obs, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
+    ro = Rollout(env, obs, np.random.default_rng(act_seed))
+    pol = LinearGaussianPolicy(np.zeros((m, n)), np.zeros(m), cfg.explore_variance * np.eye(m))
+    data = Transitions.empty(n, m)
+    history = []
+    per = cfg.steps // cfg.rounds
+    for k in range(cfg.rounds):
+        collect(
+            ro,
+            explore(pol, cfg.explore_variance),
+            per if k < cfg.rounds - 1 else cfg.steps - ro.steps,
+            data,
+        )
+        est = estimate_problem(data, env.dt, env.rho, env.lam)
+        try:
+            pol = solve(est).policy
+        except ExploratoryError:
+            pass  # the estimate is not solvable yet: keep the current policy
+        history.append((ro.steps, pol))
+        if progress:
+            progress(ro.steps, cfg.steps)
+    return LearnResult(pol, ro.steps, tuple(history), "plug-in")
