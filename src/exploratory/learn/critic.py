@@ -218,6 +218,37 @@ def fit_value(
     return float(theta[0]), theta[1 : 1 + n], _sym_from(theta[1 + n :], n)
 
 
+def drift_fit(data: Transitions, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the drift A x + B u (+ const), by least squares of dX/dt on (1, x, u)."""
+    n = data.x.shape[1]
+    z = np.concatenate([data.x, data.u], axis=1)
+    F1 = np.concatenate([np.ones((len(data), 1)), z], axis=1)
+    coef, *_ = np.linalg.lstsq(F1, (data.xn - data.x) / dt, rcond=None)
+    return coef[1 : 1 + n].T, coef[1 + n :].T
+
+
+def noise_tensor_fit(data: Transitions, dt: float) -> np.ndarray:
+    """Q with sigma sigma'_ab(z) = z'Q_ab z + lower order, z = (x, u): shape (n, n, k, k).
+
+    The quadratic variation dX dX'/dt is regressed on the quadratic monomials of z.
+    """
+    n, m = data.x.shape[1], data.u.shape[1]
+    k = n + m
+    z = np.concatenate([data.x, data.u], axis=1)
+    dX = data.xn - data.x
+    target = (dX[:, :, None] * dX[:, None, :]).reshape(len(data), n * n) / dt
+    coef, *_ = np.linalg.lstsq(_quad_features(z), target, rcond=None)
+    iu, ju = np.triu_indices(k)
+    quad = coef[1 + k :]  # rows: monomials z_i z_j (i <= j); columns: (a, b)
+    Q = np.zeros((n * n, k, k))
+    for r, (i, j) in enumerate(zip(iu, ju)):
+        if i == j:
+            Q[:, i, i] = quad[r]
+        else:
+            Q[:, i, j] = Q[:, j, i] = 0.5 * quad[r]
+    return Q.reshape(n, n, k, k)
+
+
 @dataclass(frozen=True)
 class StabilityCheck:
     """The admissibility condition of §4, estimated from data: a veto, not a model.
@@ -235,25 +266,8 @@ class StabilityCheck:
 
     @classmethod
     def fit(cls, data: Transitions, dt: float) -> StabilityCheck:
-        n, m = data.x.shape[1], data.u.shape[1]
-        z = np.concatenate([data.x, data.u], axis=1)
-        dX = data.xn - data.x
-        F1 = np.concatenate([np.ones((len(data), 1)), z], axis=1)
-        coef1, *_ = np.linalg.lstsq(F1, dX / dt, rcond=None)
-        A, B = coef1[1 : 1 + n].T, coef1[1 + n :].T
-        F2 = _quad_features(z)
-        target = (dX[:, :, None] * dX[:, None, :]).reshape(len(data), n * n) / dt
-        coef2, *_ = np.linalg.lstsq(F2, target, rcond=None)
-        k = n + m
-        iu, ju = np.triu_indices(k)
-        quad = coef2[1 + k :]  # rows: monomials z_i z_j (i <= j); columns: (a, b)
-        Q = np.zeros((n * n, k, k))
-        for r, (i, j) in enumerate(zip(iu, ju)):
-            if i == j:
-                Q[:, i, i] = quad[r]
-            else:
-                Q[:, i, j] = Q[:, j, i] = 0.5 * quad[r]
-        return cls(A=A, B=B, Q=Q.reshape(n, n, k, k))
+        A, B = drift_fit(data, dt)
+        return cls(A=A, B=B, Q=noise_tensor_fit(data, dt))
 
     def growth(self, pol: LinearGaussianPolicy) -> float:
         n = self.A.shape[0]

@@ -30,7 +30,7 @@ from ..errors import ExploratoryError
 from ..lq import solve
 from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
-from .critic import Transitions, _quad_features
+from .critic import Transitions, _quad_features, drift_fit, noise_tensor_fit
 from .env import LQVectorEnv
 from .rollout import LearnResult, Rollout, collect, explore
 
@@ -69,21 +69,9 @@ def estimate_problem(data: Transitions, dt: float, rho: float, lam: float) -> LQ
     g = -coef[1 : 1 + k]
     M, R, N = H[:n, :n], H[:n, n:], H[n:, n:]
     # 2. drift
-    F1 = np.concatenate([np.ones((len(data), 1)), z], axis=1)
-    dX = data.xn - data.x
-    c1, *_ = np.linalg.lstsq(F1, dX / dt, rcond=None)
-    A, B = c1[1 : 1 + n].T, c1[1 + n :].T
+    A, B = drift_fit(data, dt)
     # 3. noise tensor from the quadratic variation
-    target = (dX[:, :, None] * dX[:, None, :]).reshape(len(data), n * n) / dt
-    c2, *_ = np.linalg.lstsq(F2, target, rcond=None)
-    quad = c2[1 + k :]
-    Wt = np.zeros((n, n, k, k))
-    for r, (i, j) in enumerate(zip(iu, ju)):
-        q = quad[r].reshape(n, n)
-        if i == j:
-            Wt[:, :, i, i] = q
-        else:
-            Wt[:, :, i, j] = Wt[:, :, j, i] = 0.5 * q
+    Wt = noise_tensor_fit(data, dt)
     W = Wt.transpose(0, 2, 1, 3).reshape(n * k, n * k)  # [(a,i),(b,l)]
     W = 0.5 * (W + W.T)
     vals, vecs = np.linalg.eigh(W)
