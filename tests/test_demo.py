@@ -68,3 +68,11 @@ def test_without_matplotlib_the_demo_writes_tables(tmp_path, monkeypatch, capsys
     assert "no figures" in out and "exploratory[demo]" in out
     assert not list(tmp_path.glob("*.png"))
     assert "Figures are missing" in (tmp_path / "index.html").read_text()
+
+
+def test_learning_figure_shows_committed_sac_results(report):
+    """Run from the clone root (as the README does), the learning section picks up the SAC
+    points of the committed benchmark and says where they come from."""
+    _, rep = report
+    num = rep["learning"]["numbers"]
+    assert num["sac"] and "committed benchmark results" in num["sac_source"]

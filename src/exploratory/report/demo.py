@@ -469,7 +469,9 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
             curves[seed].append(score_policy(p, res.policy).gap_left)
     sac_note = "SAC: see benchmarks/results/learning_vs_sac.md (not run live by the demo)."
     sac_points = None
-    root = Path(__file__).resolve().parents[3] / "benchmarks" / "results" / "learning_vs_sac.json"
+    rel = Path("benchmarks") / "results" / "learning_vs_sac.json"
+    candidates = [Path.cwd() / rel, Path(__file__).resolve().parents[3] / rel]  # clone root
+    root = next((c for c in candidates if c.exists()), candidates[0])
     if root.exists():
         try:
             d = json.loads(root.read_text())
