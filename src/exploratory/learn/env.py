@@ -72,6 +72,19 @@ def _check(dt: float, horizon: float, action_scale: float, obs_bound: float, lo:
         raise ParameterError("x0_low, x0_high", f"need finite x0_low <= x0_high, got {lo}, {hi}")
 
 
+def _configure(env, problem, dt, horizon, x0_low, x0_high, action_scale, obs_bound) -> LQProblem:
+    """The attributes both environments share; returns the validated problem."""
+    p = _problem(problem)
+    _check(dt, horizon, action_scale, obs_bound, x0_low, x0_high)
+    env._problem = p
+    env._dyn = _Dynamics(p, dt, action_scale, obs_bound)
+    env.lam, env.rho, env.dt = p.lam, p.rho, float(dt)
+    env.action_scale = float(action_scale)
+    env.max_steps = int(round(horizon / dt))
+    env._lo, env._hi, env._bound = float(x0_low), float(x0_high), float(obs_bound)
+    return p
+
+
 class _Dynamics:
     """The shared step of both environments, on a batch of states (k, n)."""
 
@@ -109,14 +122,7 @@ class LQEnv(gym.Env):
         action_scale: float = 20.0,
         obs_bound: float = 100.0,
     ) -> None:
-        p = _problem(problem)
-        _check(dt, horizon, action_scale, obs_bound, x0_low, x0_high)
-        self._problem = p
-        self._dyn = _Dynamics(p, dt, action_scale, obs_bound)
-        self.lam, self.rho, self.dt = p.lam, p.rho, float(dt)
-        self.action_scale = float(action_scale)
-        self.max_steps = int(round(horizon / dt))
-        self._lo, self._hi, self._bound = float(x0_low), float(x0_high), float(obs_bound)
+        p = _configure(self, problem, dt, horizon, x0_low, x0_high, action_scale, obs_bound)
         self.observation_space = spaces.Box(-obs_bound, obs_bound, shape=(p.n,), dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(p.m,), dtype=np.float64)
         self._x = np.zeros(p.n)
@@ -165,15 +171,8 @@ class LQVectorEnv(VectorEnv):
     ):
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise ParameterError("num_envs", f"must be a positive integer, got {num_envs!r}")
-        p = _problem(problem)
-        _check(dt, horizon, action_scale, obs_bound, x0_low, x0_high)
-        self._problem = p
-        self._dyn = _Dynamics(p, dt, action_scale, obs_bound)
         self.num_envs = int(num_envs)
-        self.lam, self.rho, self.dt = p.lam, p.rho, float(dt)
-        self.action_scale = float(action_scale)
-        self.max_steps = int(round(horizon / dt))
-        self._lo, self._hi, self._bound = float(x0_low), float(x0_high), float(obs_bound)
+        p = _configure(self, problem, dt, horizon, x0_low, x0_high, action_scale, obs_bound)
         self.single_observation_space = spaces.Box(-obs_bound, obs_bound, (p.n,), np.float64)
         self.single_action_space = spaces.Box(-1.0, 1.0, (p.m,), np.float64)
         self.observation_space = spaces.Box(-obs_bound, obs_bound, (self.num_envs, p.n), np.float64)
