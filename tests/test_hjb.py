@@ -4,6 +4,7 @@ non-Gaussian Gibbs policy, bounded controls, and Monte Carlo confirmation of the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,22 +15,11 @@ from scipy.interpolate import CubicSpline
 from exploratory import LQProblem, NotSolvableError, ParameterError, solve
 from exploratory.examples import manufactured_problem, remark1_problem
 from exploratory.hjb import solve_hjb
-from exploratory.problem import ControlledDiffusion, ControlLQProblem
+from exploratory.problem import ControlledDiffusion
 from exploratory.simulate import mc_value
 
 NONLINEAR = remark1_problem()
 MANUFACTURED, v_star = manufactured_problem()
-BASE = dict(
-    A=NONLINEAR.A,
-    B=NONLINEAR.B,
-    C=NONLINEAR.C,
-    D=NONLINEAR.D,
-    r2=NONLINEAR.r2,
-    r1=NONLINEAR.r1,
-    r0=NONLINEAR.r0,
-    rho=NONLINEAR.rho,
-    lam=NONLINEAR.lam,
-)
 
 
 def inner_error(sol, exact, half):
@@ -193,7 +183,7 @@ def test_errors_named():
         solve_hjb(_quartic(), domain=(-1, 1), points=101)
     with pytest.raises(ParameterError, match="hamiltonian"):
         solve_hjb(_quartic(), domain=(-1, 1), points=101, u_grid=[0, 1, 2], hamiltonian="gaussian")
-    convex = ControlLQProblem(**{**BASE, "r2": lambda x: 0.5 + 0 * x})
+    convex = dataclasses.replace(NONLINEAR, r2=lambda x: 0.5 + 0 * x)
     with pytest.raises(NotSolvableError, match="r2 \\+ D\\^2 v''/2"):
         solve_hjb(convex, domain=(-2, 2), points=101)
     with pytest.raises(NotSolvableError, match="did not converge"):

@@ -140,7 +140,7 @@ def test_linear_sde_reference_accuracy():
     mean_exact = (0.7 + 0.3 / -0.5) * math.exp(-0.5) - 0.3 / -0.5
     big_t, big_W = brownian(np.random.default_rng(3), 1.0, 2**7, 40_000)
     X = linear_sde_solution(0.7, -0.5, 0.3, 0.6, 0.4, big_t, big_W)[-1]
-    assert abs(X.mean() - mean_exact) < 4 * X.std() / math.sqrt(X.size) + 1e-3
+    assert abs(X.mean() - mean_exact) < 4 * X.std() / math.sqrt(X.size)
 
 
 def test_doss_sussmann_remark_5():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -100,17 +101,7 @@ def manufactured_problem() -> tuple[ControlLQProblem, Callable[[np.ndarray], np.
         d2v = -0.8 - 0.3 * np.sin(x) - 0.098 * np.cos(0.7 * x)
         return base.rho * v_star(x) - gaussian_hamiltonian(base, x, dv, d2v)[0]
 
-    prob = ControlLQProblem(
-        A=base.A,
-        B=base.B,
-        C=base.C,
-        D=base.D,
-        r2=base.r2,
-        r1=base.r1,
-        r0=lambda x: base.r0(x) + source(x),
-        rho=base.rho,
-        lam=base.lam,
-    )
+    prob = dataclasses.replace(base, r0=lambda x: base.r0(x) + source(x))
     return prob, v_star
 
 
