@@ -1,27 +1,30 @@
 """Learning benchmark: our learners against Stable-Baselines3 SAC, on the same objective.
 
-Run:  python benchmarks/learning_vs_sac.py [--seeds 5] [--sac-steps 0] [--sac-seeds 1]
+Run:  python benchmarks/learning_vs_sac.py [--seeds 5]
 Writes benchmarks/results/learning_vs_sac.{json,md}.
 
 Protocol (issue 4):
 * problems: the ANCHORS problem, and two with non-zero P, Q and R;
 * dt = 0.05 (the dt of the ANCHORS figures) and dt = 0.01; episodes of 10 time units, with
   X0 ~ U(-2, 2);
-* ours: budgets 1k ... 100k environment steps; for each seed the smallest budget whose learned
-  policy has gap left <= 1 % ("steps to 1 %"), and the gap at the full budget of 100k;
+* ours: budgets 250 ... 100k environment steps; for each seed the smallest budget whose learned
+  policy has gap left <= 1 % ("steps to 1 %"), and the gap at the full budget of 100k; the
+  model-based plug-in learner is run alongside as a reference;
 * every value is exact, from the moment equations (gap left, relative regret at x0 = +-1,
   parameter errors);
-* SAC (``--sac-steps K``): SB3 SAC with gamma = exp(-rho dt) and the fixed ent_coef = lam dt,
-  scored through its linear-Gaussian fit on [-2, 2] (learn/sac.py). SAC runs at about 55
-  environment steps per second, so the full protocol (5 seeds x 100k x 2 dt) takes about 5
-  hours. Without a live run, the SAC figures quoted are those of shared/ANCHORS.md (same
-  machine kind, same problem and objective), labelled as such.
+* SAC: SB3 SAC with gamma = exp(-rho dt) and the fixed ent_coef = lam dt, trained by
+  ``sac_runs.py`` (about 55 steps per second, so 5 seeds x 100k x 2 dt take about 5 CPU-hours;
+  resumable) and read here from ``results/sac_runs.jsonl``: its linear-Gaussian fit scored
+  exactly, and, where ``sac_policy_value.py`` has run, the network policy itself by Monte Carlo
+  (``results/sac_policy_gap.jsonl``). The figures of shared/ANCHORS.md (same machine kind,
+  problem and objective) are quoted beside them, labelled as such.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -33,16 +36,17 @@ import numpy as np
 
 import exploratory
 from exploratory import LQProblem
-from exploratory.examples import ANCHORS, learning_problems
+from exploratory.examples import learning_problems
 from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic
 from exploratory.learn.env import LQVectorEnv
+from exploratory.learn.plug_in import PlugInConfig, plug_in
 from exploratory.learn.q_learning import QLearningConfig, q_learning
 from exploratory.learn.scoring import score_policy
 
 PROBLEMS = {
     k: p.to_dict() for k, p in learning_problems().items() if k in ("ANCHORS", "P1", "P3")
 }  # P1 and P3 have non-zero P, Q and R
-BUDGETS = (1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000)
+BUDGETS = (250, 500, 1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000)
 ANCHORS_SAC = {  # shared/ANCHORS.md: SAC on the ANCHORS problem, dt = 0.05
     "10k": {"regret_pm1": 0.0014, "gain": -0.35, "cpu_s": 170},
     "30k": {"regret_pm1": 0.0011, "gain": -0.39, "cpu_s": 530},
@@ -60,8 +64,10 @@ def run_ours(name, c, dt, seeds, learner):
             t = time.perf_counter()
             if learner == "q-learning":
                 res = q_learning(env, QLearningConfig(steps=K, seed=seed))
-            else:
+            elif learner == "actor-critic":
                 res = actor_critic(env, ActorCriticConfig(steps=K, seed=seed))
+            else:
+                res = plug_in(env, PlugInConfig(steps=K, seed=seed))
             sec = time.perf_counter() - t
             sc = score_policy(p, res.policy)
             per[K] = {
@@ -97,65 +103,92 @@ def summarise(rows):
     }
 
 
-def run_sac(c, dt, steps, seeds):
-    from exploratory.learn.sac import sac_learn
+RESULTS = Path(__file__).parent / "results"
 
-    p = LQProblem(**c)
-    out = []
-    for seed in range(seeds):
-        t = time.perf_counter()
-        res = sac_learn(p, steps=steps, dt=dt, seed=seed)
-        sc = score_policy(p, res.policy)
-        out.append(
+
+def _jsonl(name: str) -> list[dict]:
+    f = RESULTS / name
+    return [json.loads(line) for line in f.read_text().splitlines()] if f.exists() else []
+
+
+def sac_summary() -> dict:
+    """SAC's learning curves from sac_runs.jsonl (+ the network's own gap, if scored)."""
+    mc = {(r["problem"], r["dt"], r["seed"], r["steps"]): r for r in _jsonl("sac_policy_gap.jsonl")}
+    out: dict = {}
+    for r in _jsonl("sac_runs.jsonl"):
+        if not r.get("curve"):
+            continue
+        cell = out.setdefault(f"{r['problem']} dt={r['dt']}", {}).setdefault(r["steps"], [])
+        m = mc.get((r["problem"], r["dt"], r["seed"], r["steps"]))
+        cell.append(
             {
-                "seed": seed,
-                "steps": steps,
-                "seconds": time.perf_counter() - t,
-                "gap_left_of_fit": sc.gap_left,
-                "gain": float(res.policy.mean_gain[0, 0]),
-                "variance": float(res.policy.covariance[0, 0]),
+                "seed": r["seed"],
+                "seconds": r["seconds"],
+                "gap_fit": r["gap_left_of_fit"],
+                "gap_net": m and m["gap_left"],
+                "gap_net_se": m and m["se"],
+                "gain": r["gain"],
             }
         )
     return out
 
 
+def _spread(v: list[float], fmt: str = ".3g") -> str:
+    return f"{statistics.median(v):{fmt}} [{min(v):{fmt}}, {max(v):{fmt}}]"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--sac-steps", type=int, default=0)
-    ap.add_argument("--sac-seeds", type=int, default=1)
+    ap.add_argument(
+        "--sac-only",
+        action="store_true",
+        help="keep our committed runs (results/learning_vs_sac.json) and re-read the SAC files",
+    )
     args = ap.parse_args()
-    res = {"budgets": BUDGETS, "ours": {}, "sac_live": {}, "sac_anchors": ANCHORS_SAC}
+    if args.sac_only:
+        res = json.loads((RESULTS / "learning_vs_sac.json").read_text())
+        res["sac"] = sac_summary()
+        for v in res["ours"].values():  # JSON made the budget keys strings
+            for r in v["runs"]:
+                r["budgets"] = {int(k): b for k, b in r["budgets"].items()}
+        render(res, args.seeds)
+        return
+    res = {"budgets": BUDGETS, "ours": {}, "sac": sac_summary(), "sac_anchors": ANCHORS_SAC}
     for name, c in PROBLEMS.items():
         for dt in (0.05, 0.01):
-            for learner in ("q-learning", "actor-critic"):
+            for learner in ("q-learning", "actor-critic", "plug-in"):
                 rows = run_ours(name, c, dt, args.seeds, learner)
                 res["ours"][f"{name} dt={dt} {learner}"] = {
                     "summary": summarise(rows),
                     "runs": rows,
                 }
                 print(name, dt, learner, summarise(rows), flush=True)
-    if args.sac_steps:
-        for dt in (0.05,):
-            res["sac_live"][f"ANCHORS dt={dt}"] = run_sac(
-                ANCHORS, dt, args.sac_steps, args.sac_seeds
-            )
-            print("SAC", res["sac_live"], flush=True)
     res["machine"] = {
         "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
         "python": sys.version.split()[0],
         "numpy": np.__version__,
         "exploratory": exploratory.__version__,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
-    out = Path(__file__).parent / "results"
-    out.mkdir(exist_ok=True)
-    (out / "learning_vs_sac.json").write_text(json.dumps(res, indent=1, default=str))
+    render(res, args.seeds)
+
+
+def render(res: dict, seeds: int) -> None:
+    """Write results/learning_vs_sac.{json,md} from ``res``."""
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "learning_vs_sac.json").write_text(json.dumps(res, indent=1, default=str))
+    m = res["machine"]
     lines = [
-        f"# Learning: ours against SAC ({res['machine']['date']})",
+        f"# Learning: ours against SAC ({m['date']})",
         "",
-        f"{args.seeds} seeds per row; exact scores (moment equations). Gap left = "
-        "E[V*-J]/E[V*-J0], X0 ~ U(-2,2).",
+        f"Machine: {m['platform']}, {m['cpus']} CPUs; Python {m['python']}, numpy "
+        f"{m['numpy']}, exploratory {m['exploratory']}.",
+        "",
+        f"{seeds} seeds per row; exact scores (moment equations). Gap left = "
+        "E[V*-J]/E[V*-J0], X0 ~ U(-2,2). Budgets: " + ", ".join(map(str, BUDGETS)) + ".",
         "",
         "| problem, dt, learner | steps to gap <= 1 % (median; per seed) | seconds to 1 % | "
         "gap at 100k (median / max) | regret at +-1, 100k | gain error, 100k |",
@@ -164,27 +197,74 @@ def main() -> None:
     for key, v in res["ours"].items():
         s = v["summary"]
         nr = f", not reached at 100k: {s['not_reached']}" if s["not_reached"] else ""
+        t1 = s["seconds_to_1pct_median"]
         lines.append(
             f"| {key} | {s['steps_to_1pct_median']} ({s['steps_to_1pct_all']}{nr}) | "
-            f"{s['seconds_to_1pct_median']:.2f} | {s['gap_full_budget_median']:.2e} / "
+            f"{t1:.3f} | {s['gap_full_budget_median']:.2e} / "
             f"{s['gap_full_budget_max']:.2e} | {s['regret_pm1_full_median']:.1e} | "
             f"{s['gain_error_full_median']:.1e} |"
         )
-    lines += ["", "SAC (SB3, ent_coef = lam dt, gamma = exp(-rho dt)):", ""]
-    if res["sac_live"]:
-        for key, runs in res["sac_live"].items():
-            for r in runs:
-                lines.append(
-                    f"- live, {key}, seed {r['seed']}: {r['steps']} steps in "
-                    f"{r['seconds']:.0f} s; linear-Gaussian fit: gain {r['gain']:.3f}, "
-                    f"gap left {r['gap_left_of_fit']:.2%}"
-                )
+    lines += [
+        "",
+        "## SAC (SB3, ent_coef = lam dt, gamma = exp(-rho dt); `sac_runs.py`)",
+        "",
+        "Median [min, max] over the seeds recorded; gap of the linear-Gaussian fit (exact) and "
+        "of the network itself (Monte Carlo, `sac_policy_value.py`; SE about 0.2 points).",
+        "",
+        "| problem, dt | steps | seeds | gap left, fit | gap left, network | gain of fit | "
+        "seconds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, curve in res["sac"].items():
+        for steps in sorted(curve):
+            c = curve[steps]
+            net = [r["gap_net"] for r in c if r["gap_net"] is not None]
+            lines.append(
+                f"| {key} | {steps} | {len(c)} | {_spread([r['gap_fit'] for r in c], '.1%')} | "
+                f"{_spread(net, '.1%') + f' ({len(net)} scored)' if net else '-'} | "
+                f"{_spread([r['gain'] for r in c], '.3f')} | "
+                f"{_spread([r['seconds'] for r in c], '.0f')} |"
+            )
+    lines += ["", "## Targets (issue 4)", ""]
+    for key, curve in res["sac"].items():
+        prob, dts = key.split(" dt=")
+        ours = res["ours"].get(f"{prob} dt={float(dts)} q-learning")
+        if not ours or not curve:
+            continue
+        final = max(curve)
+        c = curve[final]
+        scored = all(r["gap_net"] is not None for r in c)
+        which = "gap_net" if scored else "gap_fit"
+        what = "its network (Monte Carlo)" if scored else "its linear-Gaussian fit"
+        hit = [r for r in c if r[which] <= 0.01]
+        sac_gap = statistics.median(r[which] for r in c)
+        sac_sec = statistics.median(r["seconds"] for r in c)
+        runs = ours["runs"]
+        need = []
+        for r in runs:
+            ok = [K for K in BUDGETS if r["budgets"][K]["gap_left"] <= sac_gap]
+            need.append(ok[0] if ok else None)
+        reached = [K for K in need if K]
+        ours_steps = statistics.median(reached) if reached else None
+        secs = [r["budgets"][K]["seconds"] for r, K in zip(runs, need) if K]
+        le = "<= " if ours_steps == BUDGETS[0] else ""  # the smallest budget tried
+        lines.append(
+            f"- {key}: SAC at {final} steps ({len(c)} seeds): {len(hit)} reached 1 %; median "
+            f"gap of {what} {sac_gap:.1%}, in a median {sac_sec:.0f} s. q-learning reaches "
+            f"that gap in {le}{ours_steps} steps (per seed {need}), "
+            + (
+                f"{le.replace('<=', '>=')}{final / ours_steps:.0f}x fewer steps, and "
+                f"{sac_sec / statistics.median(secs):.0f}x less wall time."
+                if ours_steps
+                else "not within its budgets."
+            )
+        )
     lines.append(
-        "- from shared/ANCHORS.md (not measured in this run; same problem, dt = 0.05): "
+        "- from shared/ANCHORS.md (not measured in this run; ANCHORS problem, dt = 0.05): "
         "regret 0.0014 at 10k steps (170 s), 0.0011 at 30k (530 s), 0.0011 at 100k "
         "(1900 s), 24-31 % of the gap still open at 100k."
     )
-    (out / "learning_vs_sac.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / "learning_vs_sac.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -201,3 +201,71 @@ def test_plug_in_reference_learner(name):
     for seed in (100, 101):
         res = plug_in(LQVectorEnv(10, p), PlugInConfig(seed=seed))
         assert res.env_steps <= 20_000 and score_policy(p, res.policy).gap_left < 0.02
+
+
+def test_policy_evaluation_at_coarse_dt_targets_the_continuous_value():
+    """At dt = 0.05 the Euler chain's value is about 6 % off the continuous-time value at
+    x0 = +-1. The Ito-corrected estimator recovers the continuous value (moment equations), the
+    plain discrete one the chain's (the exact expectation of the chain, ``discrete_value``):
+    each within 4 standard errors over seeds, while the two targets are > 8 of them apart."""
+    from exploratory.evaluate import discrete_value
+
+    p = _PROBLEMS["ANCHORS"]
+    pol = LinearGaussianPolicy(-0.3, 0.1, 0.2)
+    dt, xs = 0.05, (-1.0, 1.0)
+    exact = np.array([evaluate_policy(p, pol).value(x) for x in xs])
+    chain = np.array([discrete_value(p, pol, x, dt=dt, steps=4000, mode="sampled") for x in xs])
+    for ito, target in ((True, exact), (False, chain)):
+        est = np.array(
+            [
+                [float(np.ravel(r.value(x))[0]) for x in xs]
+                for r in (
+                    evaluate_policy_td(LQVectorEnv(10, p, dt=dt), pol, 100_000, s, ito=ito)
+                    for s in range(100, 106)
+                )
+            ]
+        )
+        se = est.std(axis=0, ddof=1) / np.sqrt(len(est))
+        assert np.all(np.abs(est.mean(axis=0) - target) < 4 * se)
+        assert np.all(np.abs(exact - chain) > 8 * se)
+
+
+def _chain_optimum(p: LQProblem, dt: float) -> LinearGaussianPolicy:
+    """The best linear-Gaussian policy for the environment's Euler chain at step dt, by direct
+    maximisation of its exact discounted objective (``discrete_value``) averaged over x0."""
+    from scipy.optimize import minimize
+
+    from exploratory.evaluate import discrete_value
+
+    xs = np.linspace(-2.0, 2.0, 9)
+    star = solve(p).policy
+    th0 = [star.mean_gain[0, 0], star.mean_offset[0], np.log(star.covariance[0, 0])]
+
+    def neg(th):
+        pol = LinearGaussianPolicy(th[0], th[1], np.exp(th[2]))
+        return -np.mean(discrete_value(p, pol, xs, dt=dt, steps=int(40 / dt), mode="sampled"))
+
+    r = minimize(neg, th0, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-14})
+    return LinearGaussianPolicy(r.x[0], r.x[1], np.exp(r.x[2]))
+
+
+def test_euler_chain_optimum_leaves_a_gap_of_order_dt_squared():
+    """The dt floor of a learner consistent for the chain: the chain's own optimum is O(dt) off
+    in its parameters, so its continuous-time gap left is O(dt^2). The fitted order is 2, and at
+    the ANCHORS dt of 0.05 the floor is above the 0.1 % target of issue 4."""
+    p = _PROBLEMS["ANCHORS"]
+    dts = np.array([0.05, 0.025, 0.0125])
+    gaps = np.array([score_policy(p, _chain_optimum(p, dt)).gap_left for dt in dts])
+    order = np.polyfit(np.log(dts), np.log(gaps), 1)[0]
+    assert abs(order - 2.0) < 0.1
+    assert gaps[0] > 1e-3
+
+
+def test_ito_corrected_q_learning_beats_the_chain_floor_at_coarse_dt():
+    """At dt = 0.05 the Ito-corrected q-learner leaves less of the gap than the best policy for
+    the Euler chain itself, which bounds any learner consistent for the chain."""
+    p = _PROBLEMS["ANCHORS"]
+    floor = score_policy(p, _chain_optimum(p, 0.05)).gap_left
+    for seed in (100, 101, 102):
+        res = q_learning(LQVectorEnv(10, p, dt=0.05), QLearningConfig(steps=20_000, seed=seed))
+        assert score_policy(p, res.policy).gap_left < floor

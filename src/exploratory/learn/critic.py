@@ -27,8 +27,18 @@ approach", JMLR 2022), with the test functions equal to the features at the star
 
 This is linear in theta, so it is solved as one least-squares system of instrumental variables
 (LSTD). The instruments are F_t-measurable and the noise is a martingale increment, so the
-estimator is consistent. The discount e^{-rho dt} is exact. r_t dt is the reward the
-environment returns, and the entropy term is computed from the agent's own policy.
+estimator is consistent. r_t dt is the reward the environment returns, and the entropy term is
+computed from the agent's own policy.
+
+**Which problem it is consistent for.** Written with e^{-rho dt} J(X') - J(X), the condition
+holds exactly for the environment's Euler chain, whose optimum is O(dt) away from the
+continuous-time one: on the ANCHORS problem at dt = 0.05 the chain's own optimal policy leaves
+0.11 % of the gap open (docs/learning.md, "the dt floor"). The default (``ito=True``) uses
+the continuous-time increment (J(X') - J(X))_Ito - rho J(X) dt, whose conditional mean is
+exactly (L^u J - rho J) dt on the Euler chain (:func:`continuous_increment_features`); the
+estimator is then consistent for the continuous-time (J, q) at any dt. The correction needs a
+least-squares drift fit dX/dt ~ (1, x, u), the same one the admissibility veto uses; no model
+of the value or of the noise enters.
 """
 
 from __future__ import annotations
@@ -42,27 +52,41 @@ from ..policy import LinearGaussianPolicy
 __all__ = ["Transitions", "QCritic", "fit_critic", "fit_value", "value_features"]
 
 
-@dataclass
 class Transitions:
-    """A growing buffer of transitions (x, u, r dt, x'), states (k, n) and actions (k, m)."""
+    """A growing buffer of transitions (x, u, r dt, x'), states (k, n) and actions (k, m).
 
-    x: np.ndarray
-    u: np.ndarray
-    rdt: np.ndarray
-    xn: np.ndarray
+    :meth:`add` appends a chunk in O(1); the arrays ``x``, ``u``, ``rdt``, ``xn`` are joined
+    on first access after an addition (joining on every step would cost O(k^2) in all).
+    """
+
+    _names = ("x", "u", "rdt", "xn")
+
+    def __init__(self, x: np.ndarray, u: np.ndarray, rdt: np.ndarray, xn: np.ndarray):
+        self._chunks: dict[str, list[np.ndarray]] = {
+            k: [np.asarray(a, float)] for k, a in zip(self._names, (x, u, rdt, xn))
+        }
 
     @classmethod
     def empty(cls, n: int, m: int) -> Transitions:
         return cls(np.zeros((0, n)), np.zeros((0, m)), np.zeros(0), np.zeros((0, n)))
 
     def add(self, x, u, rdt, xn) -> None:
-        self.x = np.concatenate([self.x, x])
-        self.u = np.concatenate([self.u, u])
-        self.rdt = np.concatenate([self.rdt, rdt])
-        self.xn = np.concatenate([self.xn, xn])
+        for k, a in zip(self._names, (x, u, rdt, xn)):
+            self._chunks[k].append(np.asarray(a, float))
+
+    def _get(self, k: str) -> np.ndarray:
+        c = self._chunks[k]
+        if len(c) > 1:
+            c[:] = [np.concatenate(c)]
+        return c[0]
+
+    x = property(lambda self: self._get("x"))
+    u = property(lambda self: self._get("u"))
+    rdt = property(lambda self: self._get("rdt"))
+    xn = property(lambda self: self._get("xn"))
 
     def __len__(self) -> int:
-        return self.rdt.size
+        return sum(a.shape[0] for a in self._chunks["rdt"])
 
 
 def _sym_features(a: np.ndarray) -> np.ndarray:
@@ -139,23 +163,49 @@ def _quad_features(z: np.ndarray) -> np.ndarray:
 def noise_weights(data: Transitions, grad: np.ndarray, dt: float, floor: float = 1.0) -> np.ndarray:
     """Inverse variances 1/(grad J' sigma sigma'(x, u) grad J dt) of the martingale increments.
 
-    sigma sigma'(x, u) is quadratic in (x, u) for LQ dynamics. It is estimated by regressing
-    the squared increments dX dX'/dt on the quadratic monomials of (x, u) (quadratic variation:
-    accurate, since the drift's share is O(dt)). The variances are floored at ``floor`` times
-    their median, so the weights only *down*-weight the noisiest steps. Lower floors
-    (1e-2, 5e-2) give smaller median errors but a heavy tail: a few near-zero-noise steps take
-    over the fit. Over 40 held-out seeds on two test problems, 10-15 % of runs left a gap above
-    2 % with those floors, and none did with floor 1 (docs/learning.md).
+    sigma sigma'(x, u) is quadratic in (x, u) for LQ dynamics, and is estimated from the
+    quadratic variation of the residuals (:func:`sigma_sq_fit`). The variances are floored at
+    ``floor`` times their median, so the weights only *down*-weight the noisiest steps. Lower
+    floors (1e-2, 5e-2) give smaller median errors but a heavy tail: a few near-zero-noise steps
+    take over the fit. Over 40 held-out seeds on two test problems, 10-15 % of runs left a gap
+    above 2 % with those floors, and none did with floor 1 (docs/learning.md).
     """
-    dX = data.xn - data.x
-    F = _quad_features(np.concatenate([data.x, data.u], axis=1))
-    n = dX.shape[1]
-    target = (dX[:, :, None] * dX[:, None, :]).reshape(len(data), n * n) / dt
-    coef, *_ = np.linalg.lstsq(F, target, rcond=None)
-    S = (F @ coef).reshape(len(data), n, n)
+    S = sigma_sq_fit(data, dt).fitted
     var = np.einsum("ki,kij,kj->k", grad, S, grad) * dt
     var = np.maximum(var, floor * np.median(np.abs(var)) + 1e-300)
     return 1.0 / var
+
+
+def continuous_increment_features(data: Transitions, dt: float) -> np.ndarray:
+    """Features of J(X') - J(X) with the Ito (Euler) bias of the quadratic part removed.
+
+    For quadratic J, J(X') - J(X) = grad J(X)'dX + 1/2 dX'K2 dX exactly, and on the Euler chain
+    E[dX dX' | x, u] = sigma sigma' dt + b b' dt^2. The second term is not part of the
+    generator L^u J dt: it is an O(dt) bias in q, and at dt = 0.05 it leaves the learned policy
+    at the optimum of the Euler chain rather than of the continuous-time problem
+    (docs/learning.md, "the dt floor"). Replacing dX dX' by e e', with e = dX - b_hat dt the
+    residual of the fitted drift, gives E[features . theta | x, u] = L^u J(x) dt exactly on the
+    Euler chain, for any dt.
+    """
+    dX = data.xn - data.x
+    e = dX - _drift_regression(data, dt)[1] * dt
+    fvn = value_features(data.xn)
+    q = 1 + data.x.shape[1]
+    fvn[:, q:] += _sym_features(e) - _sym_features(dX)
+    return fvn - value_features(data.x)
+
+
+def _value_design(data: Transitions, rho: float, dt: float, ito: bool) -> np.ndarray:
+    """The J-part of the martingale increment, as features.
+
+    ``ito=True``: (J(X') - J(X))_Ito - rho J(X) dt, the continuous-time increment of
+    e^{-rho t} J(X_t) over one step with its Euler bias removed
+    (:func:`continuous_increment_features`); ``ito=False``: e^{-rho dt} J(X') - J(X), the
+    plain discrete form, whose solution is the Euler chain's own O(dt)-biased value.
+    """
+    if ito:
+        return continuous_increment_features(data, dt) - rho * dt * value_features(data.x)
+    return np.exp(-rho * dt) * value_features(data.xn) - value_features(data.x)
 
 
 def fit_critic(
@@ -166,6 +216,7 @@ def fit_critic(
     dt: float,
     efficient: bool = True,
     ridge: float = 1e-10,
+    ito: bool = True,
 ) -> QCritic:
     """Solve the martingale orthogonality conditions for (J, q) of ``pol`` (module docstring).
 
@@ -175,11 +226,10 @@ def fit_critic(
     strongly heteroskedastic (its variance grows like x^4), and down-weighting the noisiest steps
     removes most of the estimate's variance.
     """
-    gamma = np.exp(-rho * dt)
     n, m = data.x.shape[1], data.u.shape[1]
-    fv, fvn = value_features(data.x), value_features(data.xn)
+    fv = value_features(data.x)
     fq = _q_features(data.x, data.u, pol)
-    design = np.concatenate([gamma * fvn - fv, -dt * fq], axis=1)
+    design = np.concatenate([_value_design(data, rho, dt, ito), -dt * fq], axis=1)
     target = -(data.rdt + lam * _entropy(pol) * dt)  # -(r + lam H) dt; the -lam H of q moved
     Z = np.concatenate([fv, fq], axis=1)
     nv = fv.shape[1]
@@ -206,38 +256,72 @@ def fit_critic(
 
 
 def fit_value(
-    data: Transitions, pol: LinearGaussianPolicy, lam: float, rho: float, dt: float
+    data: Transitions,
+    pol: LinearGaussianPolicy,
+    lam: float,
+    rho: float,
+    dt: float,
+    ito: bool = True,
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """On-policy martingale TD (LSTD) for J alone: (k0, k1, K2) (Jia & Zhou 2022, ML2)."""
-    gamma = np.exp(-rho * dt)
     n = data.x.shape[1]
-    fv, fvn = value_features(data.x), value_features(data.xn)
-    design = gamma * fvn - fv
+    fv = value_features(data.x)
+    design = _value_design(data, rho, dt, ito)
     target = -(data.rdt + lam * _entropy(pol) * dt)
     theta = np.linalg.solve(fv.T @ design, fv.T @ target)
     return float(theta[0]), theta[1 : 1 + n], _sym_from(theta[1 + n :], n)
 
 
-def drift_fit(data: Transitions, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of the drift A x + B u (+ const), by least squares of dX/dt on (1, x, u)."""
-    n = data.x.shape[1]
+def _drift_regression(data: Transitions, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares of dX/dt on (1, x, u): the coefficients and the fitted drift per sample."""
     z = np.concatenate([data.x, data.u], axis=1)
     F1 = np.concatenate([np.ones((len(data), 1)), z], axis=1)
     coef, *_ = np.linalg.lstsq(F1, (data.xn - data.x) / dt, rcond=None)
+    return coef, F1 @ coef
+
+
+def drift_fit(data: Transitions, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the drift A x + B u (+ const), by least squares of dX/dt on (1, x, u)."""
+    n = data.x.shape[1]
+    coef, _ = _drift_regression(data, dt)
     return coef[1 : 1 + n].T, coef[1 + n :].T
 
 
-def noise_tensor_fit(data: Transitions, dt: float) -> np.ndarray:
-    """Q with sigma sigma'_ab(z) = z'Q_ab z + lower order, z = (x, u): shape (n, n, k, k).
+@dataclass(frozen=True)
+class SigmaSqFit:
+    """sigma sigma'(x, u) fitted as a quadratic in z = (x, u).
 
-    The quadratic variation dX dX'/dt is regressed on the quadratic monomials of z.
+    Attributes:
+        coef: least-squares coefficients on the quadratic monomials of z, one column per (a, b).
+        fitted: the fitted sigma sigma' at each sample, shape (samples, n, n).
     """
+
+    coef: np.ndarray
+    fitted: np.ndarray
+
+
+def sigma_sq_fit(data: Transitions, dt: float) -> SigmaSqFit:
+    """Regress the residual quadratic variation e e'/dt on the quadratic monomials of (x, u).
+
+    e = dX - b_hat(x, u) dt, with b_hat the drift fitted by :func:`drift_fit`. On the
+    environment's Euler chain E[e e' | x, u] = sigma sigma'(x, u) dt exactly, for any dt. The raw
+    dX dX'/dt would add b b' dt: at dt = 0.05 and |b| ~ 1 that is as large as sigma sigma'
+    itself on the seed's scale (docs/learning.md).
+    """
+    n = data.x.shape[1]
+    F = _quad_features(np.concatenate([data.x, data.u], axis=1))
+    e = data.xn - data.x - _drift_regression(data, dt)[1] * dt
+    target = (e[:, :, None] * e[:, None, :]).reshape(len(data), n * n) / dt
+    coef, *_ = np.linalg.lstsq(F, target, rcond=None)
+    return SigmaSqFit(coef, (F @ coef).reshape(len(data), n, n))
+
+
+def noise_tensor_fit(data: Transitions, dt: float) -> np.ndarray:
+    """Q with sigma sigma'_ab(z) = z'Q_ab z + lower order, z = (x, u): shape (n, n, k, k),
+    from :func:`sigma_sq_fit`."""
     n, m = data.x.shape[1], data.u.shape[1]
     k = n + m
-    z = np.concatenate([data.x, data.u], axis=1)
-    dX = data.xn - data.x
-    target = (dX[:, :, None] * dX[:, None, :]).reshape(len(data), n * n) / dt
-    coef, *_ = np.linalg.lstsq(_quad_features(z), target, rcond=None)
+    coef = sigma_sq_fit(data, dt).coef
     iu, ju = np.triu_indices(k)
     quad = coef[1 + k :]  # rows: monomials z_i z_j (i <= j); columns: (a, b)
     Q = np.zeros((n * n, k, k))

@@ -9,6 +9,18 @@ test functions xi_t = phi_J(X_t), the discrete condition
     sum_t xi_t ( e^{-rho dt} J(X_{t+dt}) - J(X_t) + (r_t + lam H) dt ) = 0
 
 is linear in (k0, k1, K2) and is solved exactly. This is on-policy: the data must come from pi.
+
+That discrete condition is exact for the environment's Euler chain, whose value differs from
+the continuous-time one by O(dt) (about 6 % at x0 = +-1 on the ANCHORS problem at dt = 0.05).
+By default (``ito=True``) the estimator uses the continuous-time increment instead,
+
+    (J(X_{t+dt}) - J(X_t))_Ito - rho J(X_t) dt + (r_t + lam H) dt,
+
+where the quadratic part of J(X') - J(X) uses the residual e = dX - b_hat dt of a least-squares
+drift fit in place of dX: on the Euler chain E[dX dX'] = sigma sigma' dt + b b' dt^2, and the
+second term is not in the generator. Its conditional mean is then exactly (L^pi J - rho J +
+r~ + lam H) dt, so the estimate is consistent for the continuous-time value at any dt
+(:func:`.critic.continuous_increment_features`, docs/learning.md).
 """
 
 from __future__ import annotations
@@ -40,14 +52,23 @@ class PolicyEvaluationResult:
 
 
 def evaluate_policy_td(
-    env: LQVectorEnv, policy: LinearGaussianPolicy, steps: int = 20_000, seed: int = 0
+    env: LQVectorEnv,
+    policy: LinearGaussianPolicy,
+    steps: int = 20_000,
+    seed: int = 0,
+    ito: bool = True,
 ) -> PolicyEvaluationResult:
-    """Estimate the value of ``policy`` from ``steps`` environment steps."""
+    """Estimate the value of ``policy`` from ``steps`` environment steps.
+
+    ``ito=True`` (default) estimates the continuous-time value, consistent at any dt on the
+    environment's Euler chain; ``ito=False`` the value of the Euler chain itself, which differs
+    by O(dt) (module docstring).
+    """
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
     env_seed, act_seed = np.random.SeedSequence(seed).spawn(2)
     obs, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
     ro = Rollout(env, obs, np.random.default_rng(act_seed))
     data = Transitions.empty(n, m)
     collect(ro, policy, steps, data)
-    k0, k1, K2 = fit_value(data, policy, env.lam, env.rho, env.dt)
+    k0, k1, K2 = fit_value(data, policy, env.lam, env.rho, env.dt, ito=ito)
     return PolicyEvaluationResult(k0, k1, K2, ro.steps)

@@ -31,6 +31,10 @@ class LearnerConfig:
         validate: the share of the budget spent rolling out the final policy, which is
             returned only if it stays in the observation box (else the previous one is).
         seed: seeds the environment and the action noise (two SeedSequence children).
+        ito: the critic's increment. True (default): the continuous-time increment with the
+            Euler chain's O(dt) bias removed, so the learner targets the continuous-time
+            optimum at any dt (:func:`.critic.continuous_increment_features`). False: the plain
+            discrete form, which converges to the optimum of the Euler chain itself.
     """
 
     steps: int = 20_000
@@ -41,6 +45,7 @@ class LearnerConfig:
     warmup: float = 0.2
     validate: float = 0.05
     seed: int = 0
+    ito: bool = True
 
 
 def explore(pol: LinearGaussianPolicy, variance: float) -> LinearGaussianPolicy:
@@ -132,7 +137,7 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
             pol, max_kl = previous, 0.25 * max_kl
         if k == cfg.rounds:  # the final rollout only validates the policy returned
             break
-        critic = fit_critic(data, pol, env.lam, env.rho, env.dt)
+        critic = fit_critic(data, pol, env.lam, env.rho, env.dt, ito=cfg.ito)
         check = StabilityCheck.fit(data, env.dt)
         previous = pol
         pol = natural_step(pol, critic, env.lam, alpha, data.x[-budget:], max_kl, check, env.rho)

@@ -13,10 +13,13 @@ objective, as shared/ANCHORS.md notes.
 
 SAC's policy is a neural network, not in the Gaussian family. :func:`linear_gaussian_fit` fits
 N(theta1 x + theta2, phi) to it on [-2, 2] (the mean by least squares, phi the mean of the
-pointwise variances). The fit is what the exact scoring evaluates; the docs say so.
+pointwise variances), and the exact scoring evaluates the fit. :func:`sac_policy_gap` scores
+the network itself, by Monte Carlo with the fit as a control variate.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,7 +28,7 @@ from ..problem import LQProblem
 from .env import LQEnv
 from .rollout import LearnResult
 
-__all__ = ["sac_learn", "linear_gaussian_fit"]
+__all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap"]
 
 
 def linear_gaussian_fit(
@@ -35,9 +38,10 @@ def linear_gaussian_fit(
     import torch
 
     xs = np.linspace(-2.0, 2.0, n_states)
-    torch.manual_seed(seed)
     obs = torch.as_tensor(np.repeat(xs, samples)[:, None], dtype=torch.float32)
-    with torch.no_grad():
+    # fork_rng: scoring a checkpoint mid-training must not move SAC's own random stream
+    with torch.random.fork_rng(), torch.no_grad():
+        torch.manual_seed(seed)
         a, _ = model.policy.actor.action_log_prob(obs)
     u = env.action_scale * a.numpy().reshape(n_states, samples)
     mean, var = u.mean(axis=1), u.var(axis=1)
@@ -53,8 +57,18 @@ def sac_learn(
     seed: int = 0,
     horizon: float = 10.0,
     progress=None,
+    checkpoints: tuple[int, ...] = (),
+    on_checkpoint=None,
+    resume_from: str | None = None,
 ) -> LearnResult:
-    """Train SB3 SAC (default MLP 256x256) for ``steps`` steps; return its linear-Gaussian fit."""
+    """Train SB3 SAC (default MLP 256x256) for ``steps`` steps; return its linear-Gaussian fit.
+
+    ``on_checkpoint(n, model, env)`` is called when the step count reaches each of
+    ``checkpoints`` (SB3's ``model`` itself, to save or score). ``resume_from`` names a zip saved
+    by ``model.save`` (with its replay buffer at the same stem + ``_buffer.pkl``) to continue
+    from; a resumed run is not bit-identical to an uninterrupted one, because torch's random
+    state is not part of SB3's checkpoint.
+    """
     try:
         from stable_baselines3 import SAC
         from stable_baselines3.common.callbacks import BaseCallback
@@ -63,22 +77,144 @@ def sac_learn(
     if not problem.is_scalar:
         raise ValueError("the SAC adapter's linear-Gaussian fit is for scalar problems")
     env = LQEnv(problem, dt=dt, horizon=horizon)
-    model = SAC(
-        "MlpPolicy",
-        env,
-        gamma=float(np.exp(-problem.rho * dt)),
-        ent_coef=float(problem.lam * dt),
-        seed=seed,
-        verbose=0,
-        device="cpu",
-    )
+    if resume_from is not None:
+        model = SAC.load(resume_from, env=env, device="cpu")
+        model.load_replay_buffer(str(resume_from).removesuffix(".zip") + "_buffer.pkl")
+    else:
+        model = SAC(
+            "MlpPolicy",
+            env,
+            gamma=float(np.exp(-problem.rho * dt)),
+            ent_coef=float(problem.lam * dt),
+            seed=seed,
+            verbose=0,
+            device="cpu",
+        )
+    marks = set(int(c) for c in checkpoints)
 
     class _Progress(BaseCallback):
         def _on_step(self) -> bool:
-            if progress and self.num_timesteps % 1000 == 0:
-                progress(self.num_timesteps, steps)
+            n = self.num_timesteps
+            if progress and n % 1000 == 0:
+                progress(n, steps)
+            if on_checkpoint is not None and n in marks:
+                on_checkpoint(n, self.model, env)
             return True
 
-    model.learn(total_timesteps=int(steps), callback=_Progress())
+    remaining = int(steps) - int(model.num_timesteps)
+    model.learn(
+        total_timesteps=remaining,
+        callback=_Progress(),
+        reset_num_timesteps=resume_from is None,
+    )
     pol = linear_gaussian_fit(model, env, seed=seed)
     return LearnResult(pol, int(steps), ((int(steps), pol),), "sac")
+
+
+@dataclass(frozen=True)
+class SACPolicyGap:
+    """The gap left by SAC's network policy itself, with its Monte Carlo standard error.
+
+    Attributes:
+        gap_left: E[V* - J_sac(X0)] / E[V* - J0(X0)], X0 ~ U(-2, 2).
+        se: its standard error (Monte Carlo, over paths).
+        gap_left_of_fit: the same for the linear-Gaussian fit, exact (moment equations).
+        fit_mc_error: the plain Monte Carlo value of the fit minus its exact value, in units of
+            the gap's denominator: the scheme's discretisation bias plus noise, which the
+            control variate removes from ``gap_left`` to first order; ``fit_mc_se`` its
+            standard error. A check of the simulator on every call.
+        paths: Monte Carlo paths; dt: step of the simulation; horizon: its length.
+    """
+
+    gap_left: float
+    se: float
+    gap_left_of_fit: float
+    fit_mc_error: float
+    fit_mc_se: float
+    paths: int
+    dt: float
+    horizon: float
+
+
+def sac_policy_gap(
+    model,
+    problem: LQProblem,
+    *,
+    action_scale: float = 20.0,
+    paths: int = 4000,
+    dt: float = 0.005,
+    horizon: float = 15.0,
+    seed: int | np.random.Generator = 0,
+) -> SACPolicyGap:
+    """Monte Carlo gap left of SAC's squashed-Gaussian network policy on the continuous-time
+    problem (scalar).
+
+    The policy is u = s tanh(g), g ~ N(mu(x), std(x)^2), s = ``action_scale``, redrawn every
+    ``dt`` (the sampled-action construction of §2, which converges to the exploratory dynamics
+    as dt -> 0). Its density is pi_u(u|x) = pi_a(a|x)/s, so the running objective is
+    r(x, u) - lam ln pi_u(u|x). Each path starts at X0 ~ U(-2, 2), and
+    J = E int_0^T e^{-rho t} (r - lam ln pi_u) dt by Euler over ``horizon``.
+
+    **Control variate.** The linear-Gaussian fit f (:func:`linear_gaussian_fit`) is simulated
+    with the same normals (its action K x + k + sqrt(phi) xi against SAC's s tanh(mu + std xi),
+    and the same Brownian increments), and its exact value is known, so
+    J_sac = J_f,exact + E[J_sac,MC - J_f,MC]. The difference cancels most of the Monte Carlo
+    noise and of the O(dt) bias of the scheme.
+    """
+    import torch
+
+    from ..policy import as_generator
+    from .scoring import gap_ends, mean_value
+
+    if not problem.is_scalar:
+        raise ValueError("sac_policy_gap is for scalar problems")
+    env = LQEnv(problem, dt=0.01, action_scale=action_scale)
+    fit = linear_gaussian_fit(model, env)
+    j_fit = mean_value(problem, fit)
+    if not np.isfinite(j_fit):
+        raise ValueError("the linear-Gaussian fit is not admissible: no control variate")
+    rng = as_generator(seed)
+    p = problem
+    A, B, C, D = p.A[0, 0], p.B[0, 0], p.C[0, 0, 0], p.D[0, 0, 0]
+    K, k, phi = fit.mean_gain[0, 0], fit.mean_offset[0], fit.covariance[0, 0]
+    x = rng.uniform(-2.0, 2.0, paths)
+    y = x.copy()
+    acc_s, acc_f = np.zeros(paths), np.zeros(paths)
+    steps = int(round(horizon / dt))
+    half_log_2pi = 0.5 * np.log(2 * np.pi)
+    actor = model.policy.actor
+    for i in range(steps):
+        xi = rng.standard_normal(paths)
+        dw = np.sqrt(dt) * rng.standard_normal(paths)
+        with torch.no_grad():
+            mu, log_std, _ = actor.get_action_dist_params(
+                torch.as_tensor(x[:, None], dtype=torch.float32)
+            )
+        mu, log_std = mu.numpy()[:, 0].astype(float), log_std.numpy()[:, 0].astype(float)
+        g = mu + np.exp(log_std) * xi
+        a = np.tanh(g)
+        # ln pi_a(a) = ln N(g) - ln(1 - tanh(g)^2), the latter = 2 (ln 2 - g - softplus(-2 g))
+        log_pa = -0.5 * xi**2 - log_std - half_log_2pi
+        log_pa -= 2.0 * (np.log(2.0) - g - np.logaddexp(0.0, -2.0 * g))
+        u = action_scale * a
+        v = K * y + k + np.sqrt(phi) * xi
+        log_pv = -0.5 * xi**2 - 0.5 * np.log(phi) - half_log_2pi
+        disc = np.exp(-p.rho * i * dt) * dt
+        acc_s += disc * (p.reward(x[:, None], u[:, None]) - p.lam * (log_pa - np.log(action_scale)))
+        acc_f += disc * (p.reward(y[:, None], v[:, None]) - p.lam * log_pv)
+        x = x + (A * x + B * u) * dt + (C * x + D * u) * dw
+        y = y + (A * y + B * v) * dt + (C * y + D * v) * dw
+    ends = gap_ends(problem)
+    denom = ends.optimal - ends.trivial
+    diff = acc_s - acc_f
+    j_sac = j_fit + diff.mean()
+    return SACPolicyGap(
+        gap_left=float((ends.optimal - j_sac) / denom),
+        se=float(diff.std(ddof=1) / np.sqrt(paths) / denom),
+        gap_left_of_fit=float((ends.optimal - j_fit) / denom),
+        fit_mc_error=float((acc_f.mean() - j_fit) / denom),
+        fit_mc_se=float(acc_f.std(ddof=1) / np.sqrt(paths) / denom),
+        paths=int(paths),
+        dt=float(dt),
+        horizon=float(horizon),
+    )

@@ -21,7 +21,7 @@ from ..lq import solve
 from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
 
-__all__ = ["Score", "score_policy"]
+__all__ = ["Score", "score_policy", "GapEnds", "gap_ends", "mean_value"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,42 @@ def _mean_uniform(problem: LQProblem, K2, k1, k0, lo: float, hi: float) -> float
     return float(0.5 * np.sum(K2 * Exx) + k1.sum() * m1 + k0)
 
 
+@dataclass(frozen=True)
+class GapEnds:
+    """The two ends of the gap left: E V*(X0), the optimum, and E J0(X0), the trivial policy
+    N(0, Sigma*) (-inf if J0 is not finite), X0 ~ U(lo, hi)^n."""
+
+    optimal: float
+    trivial: float
+
+
+def gap_ends(problem: LQProblem, x0_low: float = -2.0, x0_high: float = 2.0) -> GapEnds:
+    """E V*(X0) and E J0(X0) (see :class:`GapEnds`), exact."""
+    opt = solve(problem)
+    star = opt.policy
+    trivial = LinearGaussianPolicy(
+        np.zeros_like(star.mean_gain), np.zeros_like(star.mean_offset), star.covariance
+    )
+    ev0 = evaluate_policy(problem, trivial)
+    vstar = _mean_uniform(problem, opt.k2, opt.k1, opt.k0, x0_low, x0_high)
+    j0 = (
+        _mean_uniform(problem, ev0.k2, ev0.k1, ev0.k0, x0_low, x0_high)
+        if ev0.admissible
+        else -np.inf
+    )
+    return GapEnds(vstar, j0)
+
+
+def mean_value(
+    problem: LQProblem, policy: LinearGaussianPolicy, x0_low: float = -2.0, x0_high: float = 2.0
+) -> float:
+    """E J(X0) of a linear-Gaussian policy, X0 ~ U(lo, hi)^n, exact (-inf if inadmissible)."""
+    ev = evaluate_policy(problem, policy)
+    if not ev.admissible:
+        return -np.inf
+    return _mean_uniform(problem, ev.k2, ev.k1, ev.k0, x0_low, x0_high)
+
+
 def score_policy(
     problem: LQProblem,
     policy: LinearGaussianPolicy,
@@ -58,17 +94,9 @@ def score_policy(
     """Exact scores of ``policy`` on ``problem`` (see the module docstring)."""
     opt = solve(problem)
     star = opt.policy
-    trivial = LinearGaussianPolicy(
-        np.zeros_like(star.mean_gain), np.zeros_like(star.mean_offset), star.covariance
-    )
+    ends = gap_ends(problem, x0_low, x0_high)
+    vstar, j0 = ends.optimal, ends.trivial
     ev = evaluate_policy(problem, policy)
-    ev0 = evaluate_policy(problem, trivial)
-    vstar = _mean_uniform(problem, opt.k2, opt.k1, opt.k0, x0_low, x0_high)
-    j0 = (
-        _mean_uniform(problem, ev0.k2, ev0.k1, ev0.k0, x0_low, x0_high)
-        if ev0.admissible
-        else -np.inf
-    )
     gain_err = float(np.max(np.abs(policy.mean_gain - star.mean_gain)))
     off_err = float(np.max(np.abs(policy.mean_offset - star.mean_offset)))
     vr = float(np.max(np.linalg.eigvals(np.linalg.solve(star.covariance, policy.covariance)).real))

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..evaluate import discrete_moments, evaluate_policy
-from ..examples import remark1_problem
+from ..examples import ANCHORS, remark1_problem
 from ..hjb import solve_hjb
 from ..lq import solve
 from ..problem import LQProblem
@@ -447,6 +447,9 @@ def relaxed_construction(p: LQProblem, out: Path, quick: bool) -> Section:
 
 
 def learning(p: LQProblem, out: Path, quick: bool) -> Section:
+    """The learning curve on the problem of the SAC baseline (shared/ANCHORS.md), not on ``p``,
+    so that the committed SAC results can be drawn beside it like for like."""
+    p = LQProblem.from_dict(ANCHORS)
     try:
         from ..learn.env import LQVectorEnv
         from ..learn.q_learning import QLearningConfig, q_learning
@@ -475,12 +478,16 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
     if root.exists():
         try:
             d = json.loads(root.read_text())
-            live = [r for runs in d.get("sac_live", {}).values() for r in runs]
-            if live:
-                sac_points = [(r["steps"], r["gap_left_of_fit"]) for r in live]
+            curve = d.get("sac", {}).get("ANCHORS dt=0.05", {})
+            if curve:  # the median over seeds of SAC's linear-Gaussian fit, per checkpoint
+                sac_points = [
+                    (int(k), float(np.median([r["gap_fit"] for r in v])))
+                    for k, v in sorted(curve.items(), key=lambda kv: int(kv[0]))
+                ]
                 sac_note = (
-                    "SAC points: from the committed benchmark results "
-                    "(benchmarks/results/learning_vs_sac.json), not run live."
+                    "SAC points: the median over seeds of its linear-Gaussian fit, from the "
+                    "committed benchmark results (benchmarks/results/learning_vs_sac.json), "
+                    "not run live."
                 )
         except (ValueError, KeyError):
             pass
@@ -489,7 +496,7 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
         for seed, g in curves.items():
             ax.loglog(budgets, g, "o-", alpha=0.8, label=f"q-learning, seed {seed}")
         if sac_points:
-            ax.loglog(*zip(*sac_points), "kx", ms=9, label="SAC (committed benchmark)")
+            ax.loglog(*zip(*sac_points), "kx-", ms=9, label="SAC, median (committed benchmark)")
         ax.axhline(0.01, color="grey", ls=":", label="1 % gap")
         ax.set_xlabel("environment steps (dt = 0.05)")
         ax.set_ylabel("gap left (exact)")
@@ -500,7 +507,9 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
         "learning",
         "Learning: the model-free learner's curve",
         "The gap left E[V* − J]/E[V* − J0] of the learned policy, exact from the moment "
-        "equations, against environment steps. " + sac_note,
+        "equations, against environment steps, on the problem of the SAC baseline "
+        "(shared/ANCHORS.md: A = −0.5, B = 1, C = 0.2, D = 0.3, M = N = 1, ρ = 1, λ = 0.1) "
+        "at its dt = 0.05. " + sac_note,
         {
             "budgets": budgets,
             "gap_left": {str(k): v for k, v in curves.items()},
