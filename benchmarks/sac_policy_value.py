@@ -1,6 +1,6 @@
 """Score SAC's saved networks themselves (not their linear-Gaussian fits) by Monte Carlo.
 
-Run:  python benchmarks/sac_policy_value.py        (needs the 'sac' extra)
+Run:  python benchmarks/sac_policy_value.py [--steps 100000]    (needs the 'sac' extra)
 
 For every checkpoint that ``sac_runs.py`` saved under ``benchmarks/.sac_checkpoints/`` and that
 has no line yet in ``benchmarks/results/sac_policy_gap.jsonl``, this appends the gap left by the
@@ -28,6 +28,11 @@ NAME = re.compile(r"(?P<problem>.+)_dt(?P<dt>[0-9.e-]+)_seed(?P<seed>\d+)_(?P<st
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, nargs="*", help="only these checkpoints (default: all)")
+    args = ap.parse_args()
     import torch
     from stable_baselines3 import SAC
 
@@ -44,7 +49,7 @@ def main() -> None:
         if not m:
             continue
         key = (m["problem"], float(m["dt"]), int(m["seed"]), int(m["steps"]))
-        if key in done:
+        if key in done or (args.steps and key[3] not in args.steps):
             continue
         t = time.perf_counter()
         model = SAC.load(str(z), device="cpu")

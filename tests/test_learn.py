@@ -269,3 +269,14 @@ def test_ito_corrected_q_learning_beats_the_chain_floor_at_coarse_dt():
     for seed in (100, 101, 102):
         res = q_learning(LQVectorEnv(10, p, dt=0.05), QLearningConfig(steps=20_000, seed=seed))
         assert score_policy(p, res.policy).gap_left < floor
+
+
+def test_learner_retreats_from_an_inadmissible_step():
+    """P2, seed 129: the noisy early veto lets a first step to an inadmissible gain through
+    (growth rate >= rho, by the moment equations). The learner must notice from its data, go back,
+    and still end below a 2 % gap (docs/learning.md, Safeguards)."""
+    p = _PROBLEMS["P2"]
+    res = q_learning(LQVectorEnv(10, p, dt=0.01), QLearningConfig(seed=129))
+    growth = [evaluate_policy(p, pol).growth_rate for _, pol in res.history]
+    assert growth[0] >= p.rho
+    assert score_policy(p, res.policy).gap_left < 0.02

@@ -161,16 +161,19 @@ def _quad_features(z: np.ndarray) -> np.ndarray:
 
 
 def noise_weights(data: Transitions, grad: np.ndarray, dt: float, floor: float = 1.0) -> np.ndarray:
-    """Inverse variances 1/(grad J' sigma sigma'(x, u) grad J dt) of the martingale increments.
+    """Inverse variances 1/(grad J' S(x, u) grad J dt) of the martingale increments.
 
-    sigma sigma'(x, u) is quadratic in (x, u) for LQ dynamics, and is estimated from the
-    quadratic variation of the residuals (:func:`sigma_sq_fit`). The variances are floored at
-    ``floor`` times their median, so the weights only *down*-weight the noisiest steps. Lower
-    floors (1e-2, 5e-2) give smaller median errors but a heavy tail: a few near-zero-noise steps
-    take over the fit. Over 40 held-out seeds on two test problems, 10-15 % of runs left a gap
-    above 2 % with those floors, and none did with floor 1 (docs/learning.md).
+    S(x, u) is the raw quadratic variation dX dX'/dt regressed on the quadratic monomials of
+    (x, u). That is sigma sigma' + b b' dt, not sigma sigma' alone (:func:`sigma_sq_fit`): the
+    weights only set the estimator's efficiency, not its consistency, and over 40 held-out seeds
+    (ANCHORS, 20k steps, dt = 0.01) the raw form gave the better tail (90th percentile of the gap
+    0.39 % against 0.68 % with the residual form). The variances are floored at ``floor`` times
+    their median, so the weights only *down*-weight the noisiest steps. Lower floors (1e-2,
+    5e-2) give smaller median errors but a heavy tail: a few near-zero-noise steps take over the
+    fit. Over 40 held-out seeds on two test problems, 10-15 % of runs left a gap above 2 % with
+    those floors, and none did with floor 1 (docs/learning.md).
     """
-    S = sigma_sq_fit(data, dt).fitted
+    S = _quadratic_fit(data, data.xn - data.x, dt).fitted
     var = np.einsum("ki,kij,kj->k", grad, S, grad) * dt
     var = np.maximum(var, floor * np.median(np.abs(var)) + 1e-300)
     return 1.0 / var
@@ -308,9 +311,13 @@ def sigma_sq_fit(data: Transitions, dt: float) -> SigmaSqFit:
     dX dX'/dt would add b b' dt: at dt = 0.05 and |b| ~ 1 that is as large as sigma sigma'
     itself on the seed's scale (docs/learning.md).
     """
+    return _quadratic_fit(data, data.xn - data.x - _drift_regression(data, dt)[1] * dt, dt)
+
+
+def _quadratic_fit(data: Transitions, e: np.ndarray, dt: float) -> SigmaSqFit:
+    """Regress e e'/dt on the quadratic monomials of (x, u)."""
     n = data.x.shape[1]
     F = _quad_features(np.concatenate([data.x, data.u], axis=1))
-    e = data.xn - data.x - _drift_regression(data, dt)[1] * dt
     target = (e[:, :, None] * e[:, None, :]).reshape(len(data), n * n) / dt
     coef, *_ = np.linalg.lstsq(F, target, rcond=None)
     return SigmaSqFit(coef, (F @ coef).reshape(len(data), n, n))

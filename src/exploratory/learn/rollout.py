@@ -123,6 +123,7 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
     ro = Rollout(env, obs, np.random.default_rng(act_seed))
     pol = LinearGaussianPolicy(np.zeros((m, n)), np.zeros(m), cfg.init_variance * np.eye(m))
     previous, max_kl = pol, cfg.max_kl
+    visited = [pol]
     data = Transitions.empty(n, m)
     history = []
     first = int(cfg.warmup * cfg.steps)
@@ -135,16 +136,32 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
         escaped = collect(ro, explore(pol, cfg.explore_variance), budget, data)
         if escaped and k > 0:  # the last update destabilised the system: undo it
             pol, max_kl = previous, 0.25 * max_kl
+        check = StabilityCheck.fit(data, env.dt)
+        if check.growth(pol) >= env.rho:  # estimated inadmissible: its critic is meaningless
+            pol = _retreat(visited, check, env.rho)
         if k == cfg.rounds:  # the final rollout only validates the policy returned
             break
         critic = fit_critic(data, pol, env.lam, env.rho, env.dt, ito=cfg.ito)
-        check = StabilityCheck.fit(data, env.dt)
         previous = pol
         pol = natural_step(pol, critic, env.lam, alpha, data.x[-budget:], max_kl, check, env.rho)
+        visited.append(pol)
         history.append((ro.steps, pol))
         if progress:
             progress(ro.steps, cfg.steps)
     return LearnResult(pol, ro.steps, tuple(history), name)
+
+
+def _retreat(
+    visited: list[LinearGaussianPolicy], check: StabilityCheck, rho: float
+) -> LinearGaussianPolicy:
+    """The policy to fall back to when the current one is estimated inadmissible (growth >= rho
+    on all data so far): the latest visited policy estimated inside 3/4 rho, else the one with
+    the lowest estimated growth. An inadmissible policy has an infinite value, so the quadratic
+    critic fitted to its data points anywhere; the learner must first return to one whose
+    value exists (docs/learning.md, "Safeguards")."""
+    g = [check.growth(v) for v in visited]
+    inside = [i for i, gi in enumerate(g) if gi < 0.75 * rho]
+    return visited[inside[-1]] if inside else visited[int(np.argmin(g))]
 
 
 @dataclass(frozen=True)
