@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 import exploratory
-from exploratory import LQProblem
+from exploratory import LQProblem, solve
 from exploratory.examples import learning_problems
 from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic
 from exploratory.learn.env import LQVectorEnv
@@ -99,6 +99,7 @@ def summarise(rows):
             max(abs(v) for v in f["regret"].values()) for f in full
         ),
         "gain_error_full_median": statistics.median(f["gain_error"] for f in full),
+        "offset_error_full_median": statistics.median(f["offset_error"] for f in full),
         "variance_ratio_full_median": statistics.median(f["variance_ratio"] for f in full),
     }
 
@@ -128,6 +129,8 @@ def sac_summary() -> dict:
                 "gap_net": m and m["gap_left"],
                 "gap_net_se": m and m["se"],
                 "gain": r["gain"],
+                "variance_ratio": r["variance"]
+                / float(solve(learning_problems()[r["problem"]]).policy.covariance[0, 0]),
             }
         )
     return out
@@ -188,41 +191,49 @@ def render(res: dict, seeds: int) -> None:
         f"{m['numpy']}, exploratory {m['exploratory']}.",
         "",
         f"{seeds} seeds per row; exact scores (moment equations). Gap left = "
-        "E[V*-J]/E[V*-J0], X0 ~ U(-2,2). Budgets: " + ", ".join(map(str, BUDGETS)) + ".",
+        "E[V*-J]/E[V*-J0], X0 ~ U(-2,2); parameter errors are medians over seeds of "
+        "|theta - theta*| and of the variance ratio. Budgets: "
+        + ", ".join(map(str, BUDGETS))
+        + ".",
         "",
         "| problem, dt, learner | steps to gap <= 1 % (median; per seed) | seconds to 1 % | "
-        "gap at 100k (median / max) | regret at +-1, 100k | gain error, 100k |",
-        "|---|---|---|---|---|---|",
+        "gap at 100k (median / max) | regret at +-1, 100k | theta1 error, 100k | "
+        "theta2 error, 100k | phi/phi*, 100k |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, v in res["ours"].items():
-        s = v["summary"]
+        s = v["summary"] = summarise(v["runs"])
         nr = f", not reached at 100k: {s['not_reached']}" if s["not_reached"] else ""
         t1 = s["seconds_to_1pct_median"]
         lines.append(
             f"| {key} | {s['steps_to_1pct_median']} ({s['steps_to_1pct_all']}{nr}) | "
             f"{t1:.3f} | {s['gap_full_budget_median']:.2e} / "
             f"{s['gap_full_budget_max']:.2e} | {s['regret_pm1_full_median']:.1e} | "
-            f"{s['gain_error_full_median']:.1e} |"
+            f"{s['gain_error_full_median']:.1e} | {s['offset_error_full_median']:.1e} | "
+            f"{s['variance_ratio_full_median']:.4f} |"
         )
     lines += [
         "",
         "## SAC (SB3, ent_coef = lam dt, gamma = exp(-rho dt); `sac_runs.py`)",
         "",
         "Median [min, max] over the seeds recorded; gap of the linear-Gaussian fit (exact) and "
-        "of the network itself (Monte Carlo, `sac_policy_value.py`; SE about 0.2 points).",
+        "of the network itself (Monte Carlo, `sac_policy_value.py`; SE 0.2-1 point, in the JSON).",
         "",
-        "| problem, dt | steps | seeds | gap left, fit | gap left, network | gain of fit | "
-        "seconds |",
-        "|---|---|---|---|---|---|---|",
+        "| problem, dt (theta1*) | steps | seeds | gap left, fit | gap left, network | "
+        "gain of fit | phi/phi* of fit | seconds |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, curve in res["sac"].items():
+        star = solve(learning_problems()[key.split(" dt=")[0]]).policy.mean_gain[0, 0]
         for steps in sorted(curve):
             c = curve[steps]
             net = [r["gap_net"] for r in c if r["gap_net"] is not None]
             lines.append(
-                f"| {key} | {steps} | {len(c)} | {_spread([r['gap_fit'] for r in c], '.1%')} | "
+                f"| {key} ({star:.3f}) | {steps} | {len(c)} | "
+                f"{_spread([r['gap_fit'] for r in c], '.1%')} | "
                 f"{_spread(net, '.1%') + f' ({len(net)} scored)' if net else '-'} | "
                 f"{_spread([r['gain'] for r in c], '.3f')} | "
+                f"{_spread([r['variance_ratio'] for r in c], '.2f')} | "
                 f"{_spread([r['seconds'] for r in c], '.0f')} |"
             )
     lines += ["", "## Targets (issue 4)", ""]

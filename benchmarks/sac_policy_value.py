@@ -55,7 +55,9 @@ def main() -> None:
         model = SAC.load(str(z), device="cpu")
         g = sac_policy_gap(model, learning_problems()[key[0]], seed=0)
         row = dict(zip(("problem", "dt", "seed", "steps"), key))
-        row |= asdict(g)
+        net = asdict(g)
+        net["mc_dt"] = net.pop("dt")  # the Monte Carlo step, not the environment's dt
+        row |= net
         row["seconds"] = time.perf_counter() - t
         row["date"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
         with OUT.open("a") as fh:

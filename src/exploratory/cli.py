@@ -365,7 +365,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
     if args.algorithm == "sac":
         from .learn.sac import sac_learn
 
-        res = sac_learn(p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar)
+        res = sac_learn(
+            p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar, score_network=True
+        )
     else:
         env = LQVectorEnv(10, p, dt=args.dt)
         if args.algorithm == "q-learning":
@@ -396,6 +398,10 @@ def cmd_learn(args: argparse.Namespace) -> int:
         "variance_ratio": sc.variance_ratio,
         "optimal": sol.policy.to_dict(),
     }
+    net = getattr(res, "network", None)  # SAC: the network itself, beside its fit
+    if net is not None:
+        out["network_gap_left"] = net.gap_left
+        out["network_gap_left_se"] = net.se
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -411,6 +417,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
         label = f"{x:g}" if p.is_scalar else ",".join(f"{t:g}" for t in x)
         print(f"{label:>12} {j:20.8g} {v:14.8g} {v - j:10.3g}")
     print(f"gap left E[V* - J]/E[V* - J0] over X0 ~ U(-2, 2): {sc.gap_left:.4%}")
+    if net is not None:
+        print(
+            "SAC's policy is a network: the figures above are for its linear-Gaussian fit. "
+            f"The network itself (Monte Carlo): gap left {net.gap_left:.2%} +- {net.se:.2%}"
+        )
     return 0
 
 

@@ -28,7 +28,7 @@ from ..problem import LQProblem
 from .env import LQEnv
 from .rollout import LearnResult
 
-__all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap"]
+__all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap", "SACResult"]
 
 
 def linear_gaussian_fit(
@@ -49,6 +49,16 @@ def linear_gaussian_fit(
     return LinearGaussianPolicy(float(K), float(k), float(np.mean(var)))
 
 
+@dataclass(frozen=True)
+class SACResult(LearnResult):
+    """:class:`.rollout.LearnResult` for SAC: ``policy`` is the linear-Gaussian fit, ``model``
+    SB3's trained model, and ``network`` the Monte Carlo gap of the network itself
+    (:func:`sac_policy_gap`), if it was asked for."""
+
+    model: object = None
+    network: SACPolicyGap | None = None
+
+
 def sac_learn(
     problem: LQProblem,
     *,
@@ -60,14 +70,16 @@ def sac_learn(
     checkpoints: tuple[int, ...] = (),
     on_checkpoint=None,
     resume_from: str | None = None,
-) -> LearnResult:
+    score_network: bool = False,
+) -> SACResult:
     """Train SB3 SAC (default MLP 256x256) for ``steps`` steps; return its linear-Gaussian fit.
 
     ``on_checkpoint(n, model, env)`` is called when the step count reaches each of
     ``checkpoints`` (SB3's ``model`` itself, to save or score). ``resume_from`` names a zip saved
     by ``model.save`` (with its replay buffer at the same stem + ``_buffer.pkl``) to continue
     from; a resumed run is not bit-identical to an uninterrupted one, because torch's random
-    state is not part of SB3's checkpoint.
+    state is not part of SB3's checkpoint. ``score_network`` also scores the network itself
+    (:func:`sac_policy_gap`, about half a minute).
     """
     try:
         from stable_baselines3 import SAC
@@ -108,7 +120,8 @@ def sac_learn(
         reset_num_timesteps=resume_from is None,
     )
     pol = linear_gaussian_fit(model, env, seed=seed)
-    return LearnResult(pol, int(steps), ((int(steps), pol),), "sac")
+    net = sac_policy_gap(model, problem, action_scale=env.action_scale) if score_network else None
+    return SACResult(pol, int(steps), ((int(steps), pol),), "sac", model=model, network=net)
 
 
 @dataclass(frozen=True)
