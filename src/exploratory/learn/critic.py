@@ -35,7 +35,8 @@ holds exactly for the environment's Euler chain, whose optimum is O(dt) away fro
 continuous-time one: on the ANCHORS problem at dt = 0.05 the chain's own optimal policy leaves
 0.11 % of the gap open (docs/learning.md, "the dt floor"). The default (``ito=True``) uses
 the continuous-time increment (J(X') - J(X))_Ito - rho J(X) dt, whose conditional mean is
-exactly (L^u J - rho J) dt on the Euler chain (:func:`continuous_increment_features`); the
+(L^u J - rho J) dt on the Euler chain up to a term second order in the drift fit's error
+(:func:`continuous_increment_features`); the
 estimator is then consistent for the continuous-time (J, q) at any dt. The correction needs a
 least-squares drift fit dX/dt ~ (1, x, u), the same one the admissibility veto uses; no model
 of the value or of the noise enters.
@@ -187,8 +188,9 @@ def continuous_increment_features(data: Transitions, dt: float) -> np.ndarray:
     generator L^u J dt: it is an O(dt) bias in q, and at dt = 0.05 it leaves the learned policy
     at the optimum of the Euler chain rather than of the continuous-time problem
     (docs/learning.md, "the dt floor"). Replacing dX dX' by e e', with e = dX - b_hat dt the
-    residual of the fitted drift, gives E[features . theta | x, u] = L^u J(x) dt exactly on the
-    Euler chain, for any dt.
+    residual of the fitted drift, gives E[features . theta | x, u] = L^u J(x) dt on the Euler
+    chain, for any dt, up to 1/2 db'K2 db dt^2, with db = b_hat - b the drift's estimation error:
+    second order in that error, and a factor dt smaller than the bias removed.
     """
     dX = data.xn - data.x
     e = dX - _drift_regression(data, dt)[1] * dt
@@ -307,7 +309,8 @@ def sigma_sq_fit(data: Transitions, dt: float) -> SigmaSqFit:
     """Regress the residual quadratic variation e e'/dt on the quadratic monomials of (x, u).
 
     e = dX - b_hat(x, u) dt, with b_hat the drift fitted by :func:`drift_fit`. On the
-    environment's Euler chain E[e e' | x, u] = sigma sigma'(x, u) dt exactly, for any dt. The raw
+    environment's Euler chain E[e e' | x, u] = sigma sigma'(x, u) dt for any dt, up to
+    db db' dt^2 from the drift fit's error db. The raw
     dX dX'/dt would add b b' dt: at dt = 0.05 and |b| ~ 1 that is as large as sigma sigma'
     itself on the seed's scale (docs/learning.md).
     """

@@ -18,8 +18,9 @@ By default (``ito=True``) the estimator uses the continuous-time increment inste
 
 where the quadratic part of J(X') - J(X) uses the residual e = dX - b_hat dt of a least-squares
 drift fit in place of dX: on the Euler chain E[dX dX'] = sigma sigma' dt + b b' dt^2, and the
-second term is not in the generator. Its conditional mean is then exactly (L^pi J - rho J +
-r~ + lam H) dt, so the estimate is consistent for the continuous-time value at any dt
+second term is not in the generator. Its conditional mean is then (L^pi J - rho J + r~ +
+lam H) dt, up to a term second order in the drift fit's error, so the estimate is consistent
+for the continuous-time value at any dt
 (:func:`.critic.continuous_increment_features`, docs/learning.md).
 """
 
