@@ -14,17 +14,14 @@ one second. Times are medians of 5 solves, wall clock, on this machine.
 from __future__ import annotations
 
 import json
-import platform
 import statistics
-import sys
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 import scipy
+from _machine import machine  # benchmarks/, on the path when run as a script
 
-import exploratory
 from exploratory import LQProblem, solve
 from exploratory.examples import manufactured_problem
 from exploratory.hjb import solve_hjb
@@ -71,14 +68,7 @@ def main() -> None:
         "rows": rows,
         "target": "1e-6 relative on the inner half of the manufactured problem within 1 s",
         "first_point_count_meeting_target": hit[0] if hit else None,
-        "machine": {
-            "platform": platform.platform(),
-            "python": sys.version.split()[0],
-            "numpy": np.__version__,
-            "scipy": scipy.__version__,
-            "exploratory": exploratory.__version__,
-            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        },
+        "machine": machine(scipy=scipy.__version__),
     }
     out = Path(__file__).parent / "results"
     out.mkdir(exist_ok=True)

@@ -24,17 +24,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
-import sys
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
-import numpy as np
+from _machine import machine  # benchmarks/, on the path when run as a script
 
-import exploratory
 from exploratory import LQProblem, solve
 from exploratory.examples import learning_problems
 from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic
@@ -167,15 +162,7 @@ def main() -> None:
                     "runs": rows,
                 }
                 print(name, dt, learner, summarise(rows), flush=True)
-    res["machine"] = {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "exploratory": exploratory.__version__,
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-    }
+    res["machine"] = machine()
     render(res, args.seeds)
 
 

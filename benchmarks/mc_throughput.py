@@ -21,18 +21,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import statistics
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+from _machine import machine  # benchmarks/, on the path when run as a script
 
-import exploratory
 from exploratory import GaussianPolicy, LQProblem, solve
 from exploratory.examples import ANCHORS as ANCHOR  # noqa: E402
 from exploratory.simulate import mc_value
@@ -323,17 +320,7 @@ def main() -> None:
     )
     import scipy
 
-    res["machine"] = {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "numba": __import__("numba").__version__,
-        "exploratory": exploratory.__version__,
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-    }
+    res["machine"] = machine(scipy=scipy.__version__, numba=__import__("numba").__version__)
     try:
         import torch
         import torchsde

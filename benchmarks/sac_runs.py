@@ -37,14 +37,15 @@ def ckpt_zip(problem: str, dt: float, seed: int, steps: int) -> str:
     return str(CKPT / f"{problem}_dt{dt:g}_seed{seed}_{steps}.zip")
 
 
-def recorded() -> set[tuple]:
-    done = set()
+def recorded() -> dict[tuple, dict]:
+    """The learning-curve rows already written, by (problem, dt, seed, steps)."""
+    rows = {}
     if OUT.exists():
         for line in OUT.read_text().splitlines():
             r = json.loads(line)
             if r.get("curve"):
-                done.add((r["problem"], r["dt"], r["seed"], r["steps"]))
-    return done
+                rows[(r["problem"], r["dt"], r["seed"], r["steps"])] = r
+    return rows
 
 
 def main() -> None:
@@ -70,23 +71,14 @@ def main() -> None:
         if not todo:
             print("skip", args.problem, args.dt, seed, flush=True)
             continue
-        resume = None
-        for c in reversed(marks):
-            z = ckpt_zip(args.problem, args.dt, seed, c)
-            if c < todo[0] and Path(z).exists():
-                resume = z
-                break
-        before = 0.0
-        if resume is not None:
-            for line in OUT.read_text().splitlines():
-                r = json.loads(line)
-                if r.get("curve") and (r["problem"], r["dt"], r["seed"]) == (
-                    args.problem,
-                    args.dt,
-                    seed,
-                ):
-                    if ckpt_zip(args.problem, args.dt, seed, r["steps"]) == resume:
-                        before = r["seconds"]
+        saved = [
+            c
+            for c in marks
+            if c < todo[0] and Path(ckpt_zip(args.problem, args.dt, seed, c)).exists()
+        ]
+        resume = ckpt_zip(args.problem, args.dt, seed, saved[-1]) if saved else None
+        last = done.get((args.problem, args.dt, seed, saved[-1])) if saved else None
+        before = last["seconds"] if last else 0.0
         t0 = time.perf_counter()
 
         def on_ckpt(n, model, env, seed=seed, t0=t0, resume=resume, before=before):

@@ -23,10 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..policy import LinearGaussianPolicy
+from ..policy import LinearGaussianPolicy, as_generator
 from ..problem import LQProblem
 from .env import LQEnv
 from .rollout import LearnResult
+from .scoring import gap_ends, mean_value
 
 __all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap", "SACResult"]
 
@@ -102,7 +103,7 @@ def sac_learn(
             verbose=0,
             device="cpu",
         )
-    marks = set(int(c) for c in checkpoints)
+    marks = {int(c) for c in checkpoints}
 
     class _Progress(BaseCallback):
         def _on_step(self) -> bool:
@@ -175,9 +176,6 @@ def sac_policy_gap(
     noise and of the O(dt) bias of the scheme.
     """
     import torch
-
-    from ..policy import as_generator
-    from .scoring import gap_ends, mean_value
 
     if not problem.is_scalar:
         raise ValueError("sac_policy_gap is for scalar problems")
