@@ -246,16 +246,32 @@ def render(res: dict, seeds: int) -> None:
         ours_steps = statistics.median(reached) if reached else None
         secs = [r["budgets"][K]["seconds"] for r, K in zip(runs, need) if K]
         le = "<= " if ours_steps == BUDGETS[0] else ""  # the smallest budget tried
+        missing = sum(K is None for K in need)
         lines.append(
             f"- {key}: SAC at {final} steps ({len(c)} seeds): {len(hit)} reached 1 %; median "
             f"gap of {what} {sac_gap:.1%}, in a median {sac_sec:.0f} s. q-learning reaches "
-            f"that gap in {le}{ours_steps} steps (per seed {need}), "
+            f"that gap in a median of {le}{ours_steps} steps (per seed {need}; "
+            f"{BUDGETS[0]} is the smallest budget measured"
+            + (f"; {missing} seeds not within 100k" if missing else "")
+            + "): "
             + (
-                f"{le.replace('<=', '>=')}{final / ours_steps:.0f}x fewer steps, and "
+                f"{le.replace('<=', '>=')}{final / ours_steps:.0f}x fewer steps in the median "
+                f"(>= {final / max(reached):.0f}x for its slowest seed), and "
                 f"{sac_sec / statistics.median(secs):.0f}x less wall time."
                 if ours_steps
                 else "not within its budgets."
             )
+        )
+    full = {k: v["summary"]["gap_full_budget_max"] for k, v in res["ours"].items()}
+    for label, plug in (("model-free", False), ("plug-in", True)):
+        rows = {k: g for k, g in full.items() if ("plug-in" in k) == plug}
+        if not rows:
+            continue
+        worst = max(rows, key=rows.get)
+        lines.append(
+            f"- gap left <= 0.1 % at the full budget (100k), {label} learners: "
+            f"{sum(g <= 1e-3 for g in rows.values())} of {len(rows)} rows in every seed; "
+            f"the worst run is {worst} at {rows[worst]:.3%}."
         )
     lines.append(
         "- from shared/ANCHORS.md (not measured in this run; ANCHORS problem, dt = 0.05): "

@@ -280,3 +280,40 @@ def test_learner_retreats_from_an_inadmissible_step():
     growth = [evaluate_policy(p, pol).growth_rate for _, pol in res.history]
     assert growth[0] >= p.rho
     assert score_policy(p, res.policy).gap_left < 0.02
+
+
+def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
+    """A policy whose round left the observation box is undone and struck from the fallback list,
+    even if the stability estimate rates it best (docs/learning.md, Safeguards). The escape and the
+    estimates are forced here, so the retreat must choose among the other visited policies."""
+    from exploratory.learn import rollout
+
+    stepped, fitted, calls = [], [], {"collect": 0}
+    real_collect, real_step, real_fit = rollout.collect, rollout.natural_step, rollout.fit_critic
+    real_growth = rollout.StabilityCheck.growth
+
+    def collect(*a, **k):
+        escaped = real_collect(*a, **k)
+        calls["collect"] += 1
+        return 1 if calls["collect"] == 3 else escaped  # round 2 escapes with round 1's step
+
+    def natural_step(*a, **k):
+        stepped.append(real_step(*a, **k))
+        return stepped[-1]
+
+    def fit_critic(data, pol, *a, **k):
+        fitted.append(pol)
+        return real_fit(data, pol, *a, **k)
+
+    def growth(self, pol):
+        if calls["collect"] < 3:
+            return real_growth(self, pol)
+        return 0.0 if pol is stepped[1] else 10.0  # the escaped policy looks best, others not
+
+    monkeypatch.setattr(rollout, "collect", collect)
+    monkeypatch.setattr(rollout, "natural_step", natural_step)
+    monkeypatch.setattr(rollout, "fit_critic", fit_critic)
+    monkeypatch.setattr(rollout.StabilityCheck, "growth", growth)
+    q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(seed=0, steps=5000))
+    assert len(fitted) >= 3
+    assert all(pol is not stepped[1] for pol in fitted[2:])

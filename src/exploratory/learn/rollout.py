@@ -135,6 +135,7 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
             budget = cfg.steps - last - ro.steps
         escaped = collect(ro, explore(pol, cfg.explore_variance), budget, data)
         if escaped and k > 0:  # the last update destabilised the system: undo it
+            visited.pop()  # and never fall back to it (it is visited[-1], pol)
             pol, max_kl = previous, 0.25 * max_kl
         check = StabilityCheck.fit(data, env.dt)
         if check.growth(pol) >= env.rho:  # estimated inadmissible: its critic is meaningless
