@@ -207,8 +207,8 @@ def render(res: dict, seeds: int) -> None:
         "of the network itself (Monte Carlo, `sac_policy_value.py`; SE 0.2-1 point, in the JSON).",
         "",
         "| problem, dt (theta1*) | steps | seeds | gap left, fit | gap left, network | "
-        "gain of fit | phi/phi* of fit | seconds |",
-        "|---|---|---|---|---|---|---|---|",
+        "seeds <= 1 % (fit; network) | gain of fit | phi/phi* of fit | seconds |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for key, curve in res["sac"].items():
         star = solve(learning_problems()[key.split(" dt=")[0]]).policy.mean_gain[0, 0]
@@ -219,6 +219,8 @@ def render(res: dict, seeds: int) -> None:
                 f"| {key} ({star:.3f}) | {steps} | {len(c)} | "
                 f"{_spread([r['gap_fit'] for r in c], '.1%')} | "
                 f"{_spread(net, '.1%') + f' ({len(net)} scored)' if net else '-'} | "
+                f"{sum(r['gap_fit'] <= 0.01 for r in c)}; "
+                f"{sum(g <= 0.01 for g in net) if net else '-'} | "
                 f"{_spread([r['gain'] for r in c], '.3f')} | "
                 f"{_spread([r['variance_ratio'] for r in c], '.2f')} | "
                 f"{_spread([r['seconds'] for r in c], '.0f')} |"
@@ -238,17 +240,30 @@ def render(res: dict, seeds: int) -> None:
         sac_gap = statistics.median(r[which] for r in c)
         sac_sec = statistics.median(r["seconds"] for r in c)
         runs = ours["runs"]
-        need = []
-        for r in runs:
-            ok = [K for K in BUDGETS if r["budgets"][K]["gap_left"] <= sac_gap]
-            need.append(ok[0] if ok else None)
+
+        def steps_to(gap, runs=runs):
+            """Per seed, the first budget at which ours leaves at most ``gap`` (None: never)."""
+            ok = [[K for K in BUDGETS if r["budgets"][K]["gap_left"] <= gap] for r in runs]
+            return [k[0] if k else None for k in ok]
+
+        need = steps_to(sac_gap)
+        best = min(r[which] for r in c)
+        need_best = steps_to(best)
         reached = [K for K in need if K]
         ours_steps = statistics.median(reached) if reached else None
         secs = [r["budgets"][K]["seconds"] for r, K in zip(runs, need) if K]
         le = "<= " if ours_steps == BUDGETS[0] else ""  # the smallest budget tried
         missing = sum(K is None for K in need)
         lines.append(
-            f"- {key}: SAC at {final} steps ({len(c)} seeds): {len(hit)} reached 1 %; median "
+            f"- {key}: SAC at {final} steps ({len(c)} seeds"
+            + (
+                "; partial, the protocol is 5 seeds x 100k"
+                if final < BUDGETS[-1] or len(c) < 5
+                else ""
+            )
+            + "): "
+            + (f"{len(hit)} reached 1 %" if hit else f"1 % not reached at {final} steps")
+            + "; median "
             f"gap of {what} {sac_gap:.1%}, in a median {sac_sec:.0f} s. q-learning reaches "
             f"that gap in a median of {le}{ours_steps} steps (per seed {need}; "
             f"{BUDGETS[0]} is the smallest budget measured"
@@ -261,6 +276,7 @@ def render(res: dict, seeds: int) -> None:
                 if ours_steps
                 else "not within its budgets."
             )
+            + f" SAC's best seed ({best:.1%}) is reached in {need_best} steps."
         )
     full = {k: v["summary"]["gap_full_budget_max"] for k, v in res["ours"].items()}
     for label, plug in (("model-free", False), ("plug-in", True)):

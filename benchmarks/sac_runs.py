@@ -7,10 +7,10 @@ Each run trains SB3 SAC (``exploratory.learn.sac``) and, at every checkpoint (5k
 linear-Gaussian fit scored exactly (gap left, regret at +-1, gain, variance) and the wall time
 so far, and saves the model and its replay buffer under ``benchmarks/.sac_checkpoints/`` (not
 committed). A run killed between checkpoints resumes from its last saved checkpoint; a
-(problem, dt, seed, checkpoint) already recorded is skipped. SAC runs at about 55 environment
-steps per second on this machine (one torch thread), so the full protocol (5 seeds x 100k steps
-x 2 dt, about 5 CPU-hours) accumulates over sessions. ``benchmarks/sac_policy_value.py`` later
-scores the saved networks themselves by Monte Carlo.
+(problem, dt, seed, checkpoint) already recorded is skipped. SAC runs at about 60-80 environment
+steps per second on this machine (one torch thread), so the full protocol (3 problems x 2 dt x
+5 seeds x 100k steps, about 12 CPU-hours) accumulates over sessions.
+``benchmarks/sac_policy_value.py`` later scores the saved networks themselves by Monte Carlo.
 
 Lines written before checkpointing existed have no ``"curve"`` key; they were separate 20k-step
 runs with the same seeds.
