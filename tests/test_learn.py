@@ -317,3 +317,34 @@ def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
     q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(seed=0, steps=5000))
     assert len(fitted) >= 3
     assert all(pol is not stepped[1] for pol in fitted[2:])
+
+
+def test_escape_after_a_refused_step_goes_further_back(monkeypatch):
+    """If the step before an escape was refused (natural_step returned the policy unchanged), the
+    'previous' policy is the one that escaped; the learner must fall back past it."""
+    from exploratory.learn import rollout
+
+    stepped, fitted, calls = [], [], {"collect": 0}
+    real_collect, real_step, real_fit = rollout.collect, rollout.natural_step, rollout.fit_critic
+
+    def collect(*a, **k):
+        escaped = real_collect(*a, **k)
+        calls["collect"] += 1
+        return 1 if calls["collect"] == 3 else escaped  # round 2 escapes
+
+    def natural_step(pol, *a, **k):
+        stepped.append(pol if len(stepped) == 1 else real_step(pol, *a, **k))  # round 1 refused
+        return stepped[-1]
+
+    def fit_critic(data, pol, *a, **k):
+        fitted.append(pol)
+        return real_fit(data, pol, *a, **k)
+
+    monkeypatch.setattr(rollout, "collect", collect)
+    monkeypatch.setattr(rollout, "natural_step", natural_step)
+    monkeypatch.setattr(rollout, "fit_critic", fit_critic)
+    q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(seed=0, steps=5000))
+    escaped = stepped[0]  # used in rounds 1 and 2 (round 1's step was refused); 2 escaped
+    assert stepped[1] is escaped
+    assert len(fitted) >= 3 and fitted[1] is escaped
+    assert all(pol is not escaped for pol in fitted[2:])

@@ -134,9 +134,13 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
         if k == cfg.rounds - 1:  # the last learning round leaves room for the validation
             budget = cfg.steps - last - ro.steps
         escaped = collect(ro, explore(pol, cfg.explore_variance), budget, data)
-        if escaped and k > 0:  # the last update destabilised the system: undo it
-            visited.pop()  # and never fall back to it (it is visited[-1], pol)
-            pol, max_kl = previous, 0.25 * max_kl
+        if escaped and k > 0:
+            # The last update destabilised the system: undo it and strike the policy from the
+            # fallbacks. If that step had been refused, `previous` is the same policy: go back
+            # to the latest other one.
+            bad = pol
+            visited = [v for v in visited if v is not bad] or [bad]
+            pol, max_kl = (previous if previous is not bad else visited[-1]), 0.25 * max_kl
         check = StabilityCheck.fit(data, env.dt)
         if check.growth(pol) >= env.rho:  # estimated inadmissible: its critic is meaningless
             pol = _retreat(visited, check, env.rho)
