@@ -282,10 +282,11 @@ def test_learner_retreats_from_an_inadmissible_step():
     assert score_policy(p, res.policy).gap_left < 0.02
 
 
-def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
-    """A policy whose round left the observation box is undone and struck from the fallback list,
-    even if the stability estimate rates it best (docs/learning.md, Safeguards). The escape and the
-    estimates are forced here, so the retreat must choose among the other visited policies."""
+def _forced_escape(monkeypatch, refuse_round=None, growth=None):
+    """Run q-learning on ANCHORS with round 2's rollout reported as escaping the box. Records the
+    policy each natural step returned (``stepped``) and each critic was fitted to (``fitted``);
+    ``refuse_round`` makes that round's step return the policy unchanged, and ``growth`` replaces
+    the stability estimate after the escape."""
     from exploratory.learn import rollout
 
     stepped, fitted, calls = [], [], {"collect": 0}
@@ -295,56 +296,43 @@ def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
     def collect(*a, **k):
         escaped = real_collect(*a, **k)
         calls["collect"] += 1
-        return 1 if calls["collect"] == 3 else escaped  # round 2 escapes with round 1's step
+        return 1 if calls["collect"] == 3 else escaped
 
-    def natural_step(*a, **k):
-        stepped.append(real_step(*a, **k))
+    def natural_step(pol, *a, **k):
+        stepped.append(pol if len(stepped) == refuse_round else real_step(pol, *a, **k))
         return stepped[-1]
 
     def fit_critic(data, pol, *a, **k):
         fitted.append(pol)
         return real_fit(data, pol, *a, **k)
 
-    def growth(self, pol):
-        if calls["collect"] < 3:
-            return real_growth(self, pol)
-        return 0.0 if pol is stepped[1] else 10.0  # the escaped policy looks best, others not
+    def estimate(self, pol):
+        return real_growth(self, pol) if calls["collect"] < 3 else growth(pol, stepped)
 
     monkeypatch.setattr(rollout, "collect", collect)
     monkeypatch.setattr(rollout, "natural_step", natural_step)
     monkeypatch.setattr(rollout, "fit_critic", fit_critic)
-    monkeypatch.setattr(rollout.StabilityCheck, "growth", growth)
+    if growth is not None:
+        monkeypatch.setattr(rollout.StabilityCheck, "growth", estimate)
     q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(seed=0, steps=5000))
     assert len(fitted) >= 3
-    assert all(pol is not stepped[1] for pol in fitted[2:])
+    return stepped, fitted
+
+
+def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
+    """A policy whose round left the observation box is undone and struck from the fallback list,
+    even if the stability estimate rates it best (docs/learning.md, Safeguards): here every other
+    policy is estimated inadmissible, so the retreat must still choose among them."""
+    stepped, fitted = _forced_escape(
+        monkeypatch, growth=lambda pol, stepped: 0.0 if pol is stepped[1] else 10.0
+    )
+    assert all(pol is not stepped[1] for pol in fitted[2:])  # round 2 escaped with stepped[1]
 
 
 def test_escape_after_a_refused_step_goes_further_back(monkeypatch):
     """If the step before an escape was refused (natural_step returned the policy unchanged), the
     'previous' policy is the one that escaped; the learner must fall back past it."""
-    from exploratory.learn import rollout
-
-    stepped, fitted, calls = [], [], {"collect": 0}
-    real_collect, real_step, real_fit = rollout.collect, rollout.natural_step, rollout.fit_critic
-
-    def collect(*a, **k):
-        escaped = real_collect(*a, **k)
-        calls["collect"] += 1
-        return 1 if calls["collect"] == 3 else escaped  # round 2 escapes
-
-    def natural_step(pol, *a, **k):
-        stepped.append(pol if len(stepped) == 1 else real_step(pol, *a, **k))  # round 1 refused
-        return stepped[-1]
-
-    def fit_critic(data, pol, *a, **k):
-        fitted.append(pol)
-        return real_fit(data, pol, *a, **k)
-
-    monkeypatch.setattr(rollout, "collect", collect)
-    monkeypatch.setattr(rollout, "natural_step", natural_step)
-    monkeypatch.setattr(rollout, "fit_critic", fit_critic)
-    q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(seed=0, steps=5000))
+    stepped, fitted = _forced_escape(monkeypatch, refuse_round=1)
     escaped = stepped[0]  # used in rounds 1 and 2 (round 1's step was refused); 2 escaped
-    assert stepped[1] is escaped
-    assert len(fitted) >= 3 and fitted[1] is escaped
+    assert stepped[1] is escaped and fitted[1] is escaped
     assert all(pol is not escaped for pol in fitted[2:])
