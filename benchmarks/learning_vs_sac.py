@@ -131,6 +131,12 @@ def sac_summary() -> dict:
     return out
 
 
+def _steps_to(runs: list[dict], gap: float) -> list[int | None]:
+    """Per seed, the first budget at which ours leaves at most ``gap`` (None: never)."""
+    ok = [[K for K in BUDGETS if r["budgets"][K]["gap_left"] <= gap] for r in runs]
+    return [k[0] if k else None for k in ok]
+
+
 def _spread(v: list[float], fmt: str = ".3g") -> str:
     return f"{statistics.median(v):{fmt}} [{min(v):{fmt}}, {max(v):{fmt}}]"
 
@@ -240,43 +246,30 @@ def render(res: dict, seeds: int) -> None:
         sac_gap = statistics.median(r[which] for r in c)
         sac_sec = statistics.median(r["seconds"] for r in c)
         runs = ours["runs"]
-
-        def steps_to(gap, runs=runs):
-            """Per seed, the first budget at which ours leaves at most ``gap`` (None: never)."""
-            ok = [[K for K in BUDGETS if r["budgets"][K]["gap_left"] <= gap] for r in runs]
-            return [k[0] if k else None for k in ok]
-
-        need = steps_to(sac_gap)
         best = min(r[which] for r in c)
-        need_best = steps_to(best)
+        need, need_best = _steps_to(runs, sac_gap), _steps_to(runs, best)
         reached = [K for K in need if K]
         ours_steps = statistics.median(reached) if reached else None
         secs = [r["budgets"][K]["seconds"] for r, K in zip(runs, need) if K]
-        le = "<= " if ours_steps == BUDGETS[0] else ""  # the smallest budget tried
+        bound = ours_steps == BUDGETS[0]  # the smallest budget tried: an upper bound
+        partial = final < BUDGETS[-1] or len(c) < 5
         missing = sum(K is None for K in need)
+        sac = f"{len(hit)} reached 1 %" if hit else f"1 % not reached at {final} steps"
+        ratio = (
+            f"{'>= ' if bound else ''}{final / ours_steps:.0f}x fewer steps in the median "
+            f"(>= {final / max(reached):.0f}x for its slowest seed), and "
+            f"{sac_sec / statistics.median(secs):.0f}x less wall time."
+            if ours_steps
+            else "not within its budgets."
+        )
         lines.append(
             f"- {key}: SAC at {final} steps ({len(c)} seeds"
-            + (
-                "; partial, the protocol is 5 seeds x 100k"
-                if final < BUDGETS[-1] or len(c) < 5
-                else ""
-            )
-            + "): "
-            + (f"{len(hit)} reached 1 %" if hit else f"1 % not reached at {final} steps")
-            + "; median "
+            f"{'; partial, the protocol is 5 seeds x 100k' if partial else ''}): {sac}; median "
             f"gap of {what} {sac_gap:.1%}, in a median {sac_sec:.0f} s. q-learning reaches "
-            f"that gap in a median of {le}{ours_steps} steps (per seed {need}; "
-            f"{BUDGETS[0]} is the smallest budget measured"
-            + (f"; {missing} seeds not within 100k" if missing else "")
-            + "): "
-            + (
-                f"{le.replace('<=', '>=')}{final / ours_steps:.0f}x fewer steps in the median "
-                f"(>= {final / max(reached):.0f}x for its slowest seed), and "
-                f"{sac_sec / statistics.median(secs):.0f}x less wall time."
-                if ours_steps
-                else "not within its budgets."
-            )
-            + f" SAC's best seed ({best:.1%}) is reached in {need_best} steps."
+            f"that gap in a median of {'<= ' if bound else ''}{ours_steps} steps (per seed "
+            f"{need}; {BUDGETS[0]} is the smallest budget measured"
+            f"{f'; {missing} seeds not within 100k' if missing else ''}): {ratio} "
+            f"SAC's best seed ({best:.1%}) is reached in {need_best} steps."
         )
     full = {k: v["summary"]["gap_full_budget_max"] for k, v in res["ours"].items()}
     for label, plug in (("model-free", False), ("plug-in", True)):
