@@ -205,12 +205,22 @@ def render(res: dict, seeds: int) -> None:
             f"{s['gain_error_full_median']:.1e} | {s['offset_error_full_median']:.1e} | "
             f"{s['variance_ratio_full_median']:.4f} |"
         )
+    scored = [
+        (r["gap_net_se"], key, steps, r["seed"])
+        for key, curve in res["sac"].items()
+        for steps, c in curve.items()
+        for r in c
+        if r["gap_net_se"] is not None
+    ]
+    lo, hi = min(scored), max(scored)
     lines += [
         "",
         "## SAC (SB3, ent_coef = lam dt, gamma = exp(-rho dt); `sac_runs.py`)",
         "",
         "Median [min, max] over the seeds recorded; gap of the linear-Gaussian fit (exact) and "
-        "of the network itself (Monte Carlo, `sac_policy_value.py`; SE 0.2-1 point, in the JSON).",
+        "of the network itself (Monte Carlo, `sac_policy_value.py`; its SE, in the JSON, is "
+        f"{100 * lo[0]:.1f} to {100 * hi[0]:.1f} points, the largest for {hi[1]} seed {hi[3]} "
+        f"at {hi[2]} steps).",
         "",
         "| problem, dt (theta1*) | steps | seeds | gap left, fit | gap left, network | "
         "seeds <= 1 % (fit; network) | gain of fit | phi/phi* of fit | seconds |",

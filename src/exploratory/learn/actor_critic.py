@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 from .env import LQVectorEnv
-from .rollout import LearnerConfig, LearnResult, learning_loop
+from .rollout import LearnerConfig, LearnResult, Progress, learning_loop
 
 __all__ = ["ActorCriticConfig", "actor_critic"]
 
@@ -45,7 +45,7 @@ class ActorCriticConfig(LearnerConfig):
 
 
 def actor_critic(
-    env: LQVectorEnv, config: ActorCriticConfig | None = None, progress=None
+    env: LQVectorEnv, config: ActorCriticConfig | None = None, progress: Progress | None = None
 ) -> LearnResult:
     """Learn the optimal Gaussian policy from ``env`` (lam, rho, dt known; nothing else)."""
     cfg = config or ActorCriticConfig()

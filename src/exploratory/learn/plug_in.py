@@ -32,7 +32,7 @@ from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
 from .critic import Transitions, _quad_features, drift_fit, noise_tensor_fit
 from .env import LQVectorEnv
-from .rollout import LearnResult, Rollout, collect, explore
+from .rollout import LearnResult, Progress, Rollout, collect, explore
 
 __all__ = ["PlugInConfig", "plug_in", "estimate_problem"]
 
@@ -96,7 +96,9 @@ def estimate_problem(data: Transitions, dt: float, rho: float, lam: float) -> LQ
     )
 
 
-def plug_in(env: LQVectorEnv, config: PlugInConfig | None = None, progress=None) -> LearnResult:
+def plug_in(
+    env: LQVectorEnv, config: PlugInConfig | None = None, progress: Progress | None = None
+) -> LearnResult:
     """Estimate the model from the environment, then solve it (module docstring)."""
     cfg = config or PlugInConfig()
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]

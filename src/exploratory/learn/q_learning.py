@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .env import LQVectorEnv
-from .rollout import LearnerConfig, LearnResult, learning_loop
+from .rollout import LearnerConfig, LearnResult, Progress, learning_loop
 
 __all__ = ["QLearningConfig", "q_learning"]
 
@@ -36,7 +36,7 @@ class QLearningConfig(LearnerConfig):
 
 
 def q_learning(
-    env: LQVectorEnv, config: QLearningConfig | None = None, progress=None
+    env: LQVectorEnv, config: QLearningConfig | None = None, progress: Progress | None = None
 ) -> LearnResult:
     """Learn the optimal Gaussian policy from ``env`` (lam, rho, dt known; nothing else)."""
     cfg = config or QLearningConfig()

@@ -1,7 +1,9 @@
-"""Collecting transitions from the environment with a linear-Gaussian policy in control units."""
+"""The learning loop both policy learners share, and the collection of transitions from the
+environment with a linear-Gaussian policy in control units."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,7 +13,18 @@ from ..policy import LinearGaussianPolicy
 from .critic import StabilityCheck, Transitions, fit_critic, natural_step
 from .env import LQVectorEnv
 
-__all__ = ["Rollout", "collect", "explore", "LearnResult", "LearnerConfig", "learning_loop"]
+Progress = Callable[[int, int], None]
+"""A progress callback: ``progress(env_steps_done, env_steps_total)`` after each update."""
+
+__all__ = [
+    "Progress",
+    "Rollout",
+    "collect",
+    "explore",
+    "LearnResult",
+    "LearnerConfig",
+    "learning_loop",
+]
 
 
 @dataclass
@@ -94,7 +107,13 @@ def collect(ro: Rollout, pol: LinearGaussianPolicy, steps: int, data: Transition
     return escaped
 
 
-def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None) -> LearnResult:
+def learning_loop(
+    env: LQVectorEnv,
+    cfg: LearnerConfig,
+    alpha: float,
+    name: str,
+    progress: Progress | None = None,
+) -> LearnResult:
     """The loop both policy learners share (their modules document it):
 
     1. collect a round of steps with the behaviour policy (the current mean, exploration
@@ -108,10 +127,9 @@ def learning_loop(env: LQVectorEnv, cfg, alpha: float, name: str, progress=None)
        on the same data).
 
     The last round (``cfg.validate`` of the budget) is a validation rollout of the final
-    policy: if it escapes the box, the
-    previous policy is returned instead. The agent returns only a policy it has seen
-    stay inside the box. Without a model it cannot certify admissibility, but this rules out
-    the diverging policies it can observe.
+    policy: if it escapes the box, the previous policy is returned instead. The agent returns
+    only a policy it has seen stay inside the box. Without a model it cannot certify
+    admissibility, but this rules out the diverging policies it can observe.
     """
     if cfg.rounds < 1 or cfg.steps < 2 * (cfg.rounds + 1) * env.num_envs:
         raise ParameterError(

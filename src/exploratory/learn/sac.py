@@ -19,14 +19,16 @@ the network itself, by Monte Carlo with the fit as a control variate.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..policy import LinearGaussianPolicy, as_generator
 from ..problem import LQProblem
 from .env import LQEnv
-from .rollout import LearnResult
+from .rollout import LearnResult, Progress
 from .scoring import gap_ends, mean_value
 
 __all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap", "SACResult"]
@@ -67,9 +69,9 @@ def sac_learn(
     dt: float = 0.05,
     seed: int = 0,
     horizon: float = 10.0,
-    progress=None,
+    progress: Progress | None = None,
     checkpoints: tuple[int, ...] = (),
-    on_checkpoint=None,
+    on_checkpoint: Callable[[int, Any, LQEnv], None] | None = None,
     resume_from: str | None = None,
     score_network: bool = False,
 ) -> SACResult:
