@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from exploratory import LinearGaussianPolicy, LQProblem, solve
@@ -209,3 +210,101 @@ def test_hjb_cli_errors(tmp_path, capsys, content, argv, fragment):
     f.write_text(json.dumps(content))
     code, _, err = run(capsys, "hjb", "--config", str(f), *argv)
     assert code == 2 and fragment in err and "Traceback" not in err
+
+
+def _learning_config(tmp_path, name: str):
+    from exploratory.examples import learning_problems
+
+    p = learning_problems()[name]
+    cfg = tmp_path / f"{name}.json"
+    cfg.write_text(json.dumps(p.to_dict()))
+    return p, str(cfg)
+
+
+def _exact_scores(p: LQProblem, pol: LinearGaussianPolicy):
+    """Gap left and regret at +-1 from the moment-equation values at Gauss-Legendre nodes on
+    [-2, 2] (the values are quadratic in x0, so 5 nodes integrate them exactly), a route
+    independent of :mod:`exploratory.learn.scoring`."""
+    from exploratory.evaluate import evaluate_policy
+
+    sol = solve(p)
+    star = sol.policy
+    trivial = LinearGaussianPolicy(0 * star.mean_gain, 0 * star.mean_offset, star.covariance)
+    nodes, weights = np.polynomial.legendre.leggauss(5)
+    # X0 ~ U(-2, 2)^n: a tensor grid of the nodes, mapped to [-2, 2]
+    grid = np.stack(np.meshgrid(*[2 * nodes] * p.n, indexing="ij"), -1).reshape(-1, p.n)
+    weights = np.prod(np.stack(np.meshgrid(*[weights] * p.n, indexing="ij"), -1), -1).ravel()
+    xs = [float(x[0]) if p.is_scalar else x for x in grid]
+
+    def mean(policy):
+        ev = evaluate_policy(p, policy)
+        return sum(wi * float(ev.value(x)) for wi, x in zip(weights, xs)) / np.sum(weights)
+
+    v = sum(wi * float(sol.value(x)) for wi, x in zip(weights, xs)) / np.sum(weights)
+    ev = evaluate_policy(p, pol)
+    regret = {}
+    for s in (-1.0, 1.0):
+        x = s if p.is_scalar else np.full(p.n, s)
+        regret[s] = (float(sol.value(x)) - float(ev.value(x))) / abs(float(sol.value(x)))
+    return (v - mean(pol)) / (v - mean(trivial)), regret
+
+
+@pytest.mark.parametrize("name", ["P1", "2-state"])
+def test_learn_json_policy_and_scores(name, tmp_path, capsys):
+    """`exploratory learn --json` (issue 4): the learned policy and the environment steps used,
+    the default algorithm, and scores that agree with the exact values of that policy computed
+    independently; the gap left is below 2 % at 20k steps (the issue's learning claim)."""
+    pytest.importorskip("gymnasium")
+    p, cfg = _learning_config(tmp_path, name)
+    code, out, _ = run(
+        capsys, "learn", "--config", cfg, "--seed", "3", "--steps", "20000", "--json"
+    )
+    assert code == 0
+    d = json.loads(out)
+    assert {"mean_gain", "mean_offset", "covariance", "env_steps"} <= set(d)
+    assert d["algorithm"] == "q-learning" and 0 < d["env_steps"] <= 20_000
+    pol = LinearGaussianPolicy.from_dict(d)
+    gap, regret = _exact_scores(p, pol)
+    assert d["gap_left"] == pytest.approx(gap, rel=1e-8) and gap < 0.02
+    for s in (-1.0, 1.0):
+        assert d["relative_regret"][str(s)] == pytest.approx(regret[s], rel=1e-8, abs=1e-14)
+    star = solve(p).policy
+    err = np.max(np.abs(np.asarray(d["mean_gain"]) - np.atleast_2d(star.mean_gain)))
+    assert d["gain_error"] == pytest.approx(err, rel=1e-12)
+
+
+def test_learn_same_seed_same_output_and_text_table(tmp_path, capsys):
+    """The same seed prints the same JSON, to the byte; another seed another policy. The text
+    output lists the exact value of the learned policy next to the optimum at x0 = -2..2."""
+    pytest.importorskip("gymnasium")
+    from exploratory.evaluate import evaluate_policy
+
+    p, cfg = _learning_config(tmp_path, "P3")
+    argv = ["learn", "--config", cfg, "--steps", "5000", "--dt", "0.05"]
+    _, a, _ = run(capsys, *argv, "--seed", "1", "--json")
+    _, b, _ = run(capsys, *argv, "--seed", "1", "--json")
+    _, c, _ = run(capsys, *argv, "--seed", "2", "--json")
+    assert a == b and json.loads(a)["mean_gain"] != json.loads(c)["mean_gain"]
+    code, text, _ = run(capsys, *argv, "--seed", "1")
+    assert code == 0 and "J (learned, exact)" in text and "gap left" in text
+    ev = evaluate_policy(p, LinearGaussianPolicy.from_dict(json.loads(a)))
+    sol = solve(p)
+    rows = [line.split() for line in text.splitlines() if line.split()[:1] in (["-2"], ["1"])]
+    for x0, j, v, _gap in rows:
+        assert float(j) == pytest.approx(float(ev.value(float(x0))), rel=1e-7)
+        assert float(v) == pytest.approx(float(sol.value(float(x0))), rel=1e-7)
+    assert len(rows) == 2
+
+
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--steps", "50"], "--steps: must be at least 100"),
+        (["--dt", "-1"], "dt: must be finite and > 0"),
+    ],
+)
+def test_learn_bad_input_exit_2_one_line(extra, fragment, tmp_path, capsys):
+    pytest.importorskip("gymnasium")
+    _, cfg = _learning_config(tmp_path, "P1")
+    code, _, err = run(capsys, "learn", "--config", cfg, *extra)
+    assert code == 2 and fragment in err and err.count("\n") == 1 and "Traceback" not in err

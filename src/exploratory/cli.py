@@ -407,8 +407,15 @@ def cmd_learn(args: argparse.Namespace) -> int:
         return 0
     ev = evaluate_policy(p, pol)
     print(f"{res.algorithm}: {res.env_steps} environment steps at dt = {args.dt:g}")
-    print(f"learned  {pol}")
-    print(f"optimal  {sol.policy}")
+    for name, q in (("learned", pol), ("optimal", sol.policy)):
+        if p.is_scalar:
+            print(f"{name}  {q}")
+            continue
+        for part in ("mean_gain", "mean_offset", "covariance"):
+            text = _fmt(q.to_dict()[part]).splitlines()
+            print(f"{name}  {part:<12} {text[0]}")
+            for line in text[1:]:
+                print(" " * 22 + line)
     xs = [-2.0, -1.0, 0.0, 1.0, 2.0] if p.is_scalar else [np.full(p.n, v) for v in (-1.0, 0.0, 1.0)]
     print(f"{'x0':>12} {'J (learned, exact)':>20} {'V* (optimal)':>14} {'gap':>10}")
     for x in xs:
@@ -417,6 +424,12 @@ def cmd_learn(args: argparse.Namespace) -> int:
         label = f"{x:g}" if p.is_scalar else ",".join(f"{t:g}" for t in x)
         print(f"{label:>12} {j:20.8g} {v:14.8g} {v - j:10.3g}")
     print(f"gap left E[V* - J]/E[V* - J0] over X0 ~ U(-2, 2): {sc.gap_left:.4%}")
+    regret = ", ".join(f"{v:.3e} at x0 = {k:+g}" for k, v in sc.regret.items())
+    print(f"relative regret (V* - J)/|V*|: {regret}")
+    print(
+        f"parameter errors: |theta1 - theta1*| = {sc.gain_error:.3e}, "
+        f"|theta2 - theta2*| = {sc.offset_error:.3e}, phi/phi* = {sc.variance_ratio:.4f}"
+    )
     if net is not None:
         print(
             "SAC's policy is a network: the figures above are for its linear-Gaussian fit. "
