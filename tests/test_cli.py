@@ -308,3 +308,24 @@ def test_learn_bad_input_exit_2_one_line(extra, fragment, tmp_path, capsys):
     _, cfg = _learning_config(tmp_path, "P1")
     code, _, err = run(capsys, "learn", "--config", cfg, *extra)
     assert code == 2 and fragment in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_learn_reports_an_inadmissible_policy_as_such(tmp_path, capsys, monkeypatch):
+    """Should a learner return an inadmissible policy, the JSON stays valid JSON (no Infinity),
+    says so, and gives no gap; the text says the regret is undefined."""
+    pytest.importorskip("gymnasium")
+    import exploratory.learn.q_learning as ql
+    from exploratory.learn.rollout import LearnResult
+
+    bad = LinearGaussianPolicy(np.array([[5.0]]), np.zeros(1), np.eye(1))  # u = 5x, B > 0
+    monkeypatch.setattr(ql, "q_learning", lambda *a, **k: LearnResult(bad, 100, (), "stub"))
+    _, cfg = _learning_config(tmp_path, "P1")
+
+    def strict(name):
+        raise ValueError(f"not JSON: {name}")
+
+    code, out, _ = run(capsys, "learn", "--config", cfg, "--steps", "1000", "--json")
+    d = json.loads(out, parse_constant=strict)
+    assert code == 0 and d["admissible"] is False and d["gap_left"] is None
+    code, text, _ = run(capsys, "learn", "--config", cfg, "--steps", "1000")
+    assert code == 0 and "not admissible" in text and "-inf" in text

@@ -391,7 +391,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
         **pol.to_dict(),
         "env_steps": res.env_steps,
         "algorithm": res.algorithm,
-        "gap_left": sc.gap_left,
+        "admissible": sc.admissible,
+        "gap_left": sc.gap_left if sc.admissible else None,  # inf is not JSON
         "relative_regret": {str(k): v for k, v in sc.regret.items()},
         "gain_error": sc.gain_error,
         "offset_error": sc.offset_error,
@@ -424,7 +425,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         label = f"{x:g}" if p.is_scalar else ",".join(f"{t:g}" for t in x)
         print(f"{label:>12} {j:20.8g} {v:14.8g} {v - j:10.3g}")
     print(f"gap left E[V* - J]/E[V* - J0] over X0 ~ U(-2, 2): {sc.gap_left:.4%}")
-    regret = ", ".join(f"{v:.3e} at x0 = {k:+g}" for k, v in sc.regret.items())
+    regret = ", ".join(f"{v:.3e} at x0 = {k:+g}" for k, v in sc.regret.items()) or (
+        "undefined (the policy is not admissible: its value is -inf)"
+    )
     print(f"relative regret (V* - J)/|V*|: {regret}")
     print(
         f"parameter errors: |theta1 - theta1*| = {sc.gain_error:.3e}, "
