@@ -329,3 +329,16 @@ def test_learn_reports_an_inadmissible_policy_as_such(tmp_path, capsys, monkeypa
     assert code == 0 and d["admissible"] is False and d["gap_left"] is None
     code, text, _ = run(capsys, "learn", "--config", cfg, "--steps", "1000")
     assert code == 0 and "not admissible" in text and "-inf" in text
+
+
+def test_simulate_an_inadmissible_policy_exits_2(tmp_path, capsys):
+    """A policy file whose policy is not admissible gets exit code 2 and the reason, not a
+    Monte Carlo number."""
+    pol = tmp_path / "bad.json"
+    pol.write_text(json.dumps({"mean_gain": 5.0, "mean_offset": 0.0, "covariance": 1.0}))
+    flags = [f"--{k}={v}" for k, v in DEMO_PROBLEM.items()]
+    code, out, err = run(
+        capsys, "simulate", *flags, "--x0", "1", "--paths", "64", "--policy", str(pol)
+    )
+    assert code == 2 and out == "" and "second moments grow at rate" in err
+    assert err.count("\n") == 1

@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import NotSolvableError, ParameterError
+from ..errors import NotAdmissibleError, NotSolvableError, ParameterError
 from ..evaluate import discrete_value, evaluate_policy, moment_system
 from ..policy import DiracPolicy, LinearGaussianPolicy, Policy
 from ..problem import ControlledDiffusion, LQProblem
@@ -224,6 +224,8 @@ def mc_value(
 
     Raises:
         ParameterError: for invalid arguments (named).
+        NotAdmissibleError: for a linear-Gaussian or Dirac policy on an LQ problem that the
+            moment equations show is not admissible (its value is -inf).
     """
     t_start = time.perf_counter()
     sch = get_scheme(scheme)
@@ -263,6 +265,15 @@ def mc_value(
     is_lin = isinstance(model, LQProblem) and isinstance(
         policy, (LinearGaussianPolicy, DiracPolicy)
     )
+    ev = evaluate_policy(model, policy) if is_lin else None
+    if ev is not None and not ev.admissible:
+        raise NotAdmissibleError(
+            "policy",
+            f"second moments grow at rate {ev.growth_rate:.6g} >= rho = {model.rho:g}, so "
+            "its value is -inf and a Monte Carlo estimate (of the value truncated at T) "
+            "would only measure T",
+            "admissibility conditions (iv)-(v) of Section 4; the moment equations of App. C",
+        )
     use_numba = backend != "numpy" and kernels.HAVE_NUMBA
     tabulated = (
         use_numba and not is_lin and n == 1 and mode == "exploratory" and sch.name == "euler"
@@ -497,16 +508,14 @@ def mc_value(
 
     exact = disc_exact = trunc = bias = None
     trunc_exact = False
-    if is_lin:
-        ev = evaluate_policy(model, policy)
-        if ev.admissible:
-            xq = float(x0a[0]) if scalar else x0a
-            exact = float(ev.value(xq))
-            vT = float(ev.value(xq, horizon=T))
-            disc_exact = float(
-                discrete_value(model, policy, xq, dt=dt, steps=steps, scheme=sch.name, mode=mode)
-            )
-            trunc, bias, trunc_exact = exact - vT, disc_exact - vT, True
+    if ev is not None:  # admissible (checked above)
+        xq = float(x0a[0]) if scalar else x0a
+        exact = float(ev.value(xq))
+        vT = float(ev.value(xq, horizon=T))
+        disc_exact = float(
+            discrete_value(model, policy, xq, dt=dt, steps=steps, scheme=sch.name, mode=mode)
+        )
+        trunc, bias, trunc_exact = exact - vT, disc_exact - vT, True
     if trunc is None:
         mT = mean[off : off + n]
         g = exploratory_sde(model, policy).running(mT[None, :])
