@@ -301,6 +301,9 @@ def test_learn_same_seed_same_output_and_text_table(tmp_path, capsys):
     [
         (["--steps", "50"], "--steps: must be at least 100"),
         (["--dt", "-1"], "dt: must be finite and > 0"),
+        # P1 has C = 0.4: with A = 0.8, 2A + C^2 = 1.76 >= rho = 1, so J0 = -inf
+        (["--A", "0.8"], "A, C: the gap left needs the trivial policy"),
+        (["--B", "0", "--D", "0", "--R", "0", "--Q", "0"], "B, D, R, Q: the gap left is undefined"),
     ],
 )
 def test_learn_bad_input_exit_2_one_line(extra, fragment, tmp_path, capsys):

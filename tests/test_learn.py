@@ -10,7 +10,14 @@ gym = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from exploratory import LinearGaussianPolicy, LQProblem, ParameterError, evaluate_policy, solve  # noqa: E402
+from exploratory import (  # noqa: E402
+    LinearGaussianPolicy,
+    LQProblem,
+    NotAdmissibleError,
+    ParameterError,
+    evaluate_policy,
+    solve,
+)
 from exploratory.examples import learning_problems  # noqa: E402
 from exploratory.learn import ENV_ID, LQEnv, LQVectorEnv  # noqa: E402
 from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic  # noqa: E402
@@ -314,25 +321,46 @@ def _forced_escape(monkeypatch, refuse_round=None, growth=None):
     monkeypatch.setattr(rollout, "fit_critic", fit_critic)
     if growth is not None:
         monkeypatch.setattr(rollout.StabilityCheck, "growth", estimate)
-    q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(seed=0, steps=5000))
+    env = LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05)
+    try:
+        q_learning(env, QLearningConfig(seed=0, steps=5000))
+        refused = False
+    except NotAdmissibleError:
+        refused = True
     assert len(fitted) >= 3
-    return stepped, fitted
+    return stepped, fitted, refused
 
 
 def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
     """A policy whose round left the observation box is undone and struck from the fallback list,
     even if the stability estimate rates it best (docs/learning.md, Safeguards): here every other
     policy is estimated inadmissible, so the retreat must still choose among them."""
-    stepped, fitted = _forced_escape(
+    stepped, fitted, refused = _forced_escape(
         monkeypatch, growth=lambda pol, stepped: 0.0 if pol is stepped[1] else 10.0
     )
     assert all(pol is not stepped[1] for pol in fitted[2:])  # round 2 escaped with stepped[1]
+    # every policy it may return is then estimated inadmissible: it must refuse to return one
+    assert refused
 
 
 def test_escape_after_a_refused_step_goes_further_back(monkeypatch):
     """If the step before an escape was refused (natural_step returned the policy unchanged), the
     'previous' policy is the one that escaped; the learner must fall back past it."""
-    stepped, fitted = _forced_escape(monkeypatch, refuse_round=1)
+    stepped, fitted, refused = _forced_escape(monkeypatch, refuse_round=1)
     escaped = stepped[0]  # used in rounds 1 and 2 (round 1's step was refused); 2 escaped
     assert stepped[1] is escaped and fitted[1] is escaped
     assert all(pol is not escaped for pol in fitted[2:])
+    assert not refused
+
+
+@pytest.mark.parametrize(
+    "learner, config", [(q_learning, QLearningConfig), (actor_critic, ActorCriticConfig)]
+)
+def test_learner_refuses_when_it_finds_no_admissible_policy(learner, config):
+    """A = 0.8, C = 0.2: the learners' first policy (mean 0) is inadmissible (2A + C^2 = 1.64
+    >= rho = 1, App. C), and within 5000 steps they find no better one. They must raise, naming
+    the condition, rather than return a policy whose value is -inf."""
+    p = LQProblem(A=0.8, B=1.0, C=0.2, D=0.3, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
+    assert not evaluate_policy(p, LinearGaussianPolicy(0.0, 0.0, 1.0)).admissible
+    with pytest.raises(NotAdmissibleError, match="2A \\+ C\\^2 < rho"):
+        learner(LQVectorEnv(10, p, dt=0.01), config(steps=5000))

@@ -352,7 +352,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         from .learn.actor_critic import ActorCriticConfig, actor_critic
         from .learn.env import LQVectorEnv
         from .learn.q_learning import QLearningConfig, q_learning
-        from .learn.scoring import score_policy
+        from .learn.scoring import gap_ends, score_policy
     except ImportError as e:  # gymnasium missing
         raise UsageError(
             f"learning needs the 'learn' extra ({e.name} is missing): "
@@ -361,6 +361,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     p = problem_from_args(args)
     if args.steps < 100:
         raise UsageError(f"--steps: must be at least 100, got {args.steps}")
+    gap_ends(p)  # the scores must exist before any learning is spent
     bar = ProgressBar("learn", enabled=None if not args.json else False)
     if args.algorithm == "sac":
         from .learn.sac import sac_learn

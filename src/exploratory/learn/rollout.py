@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import NotAdmissibleError, ParameterError
 from ..policy import LinearGaussianPolicy
 from .critic import StabilityCheck, Transitions, fit_critic, natural_step
 from .env import LQVectorEnv
@@ -142,6 +142,7 @@ def learning_loop(
     pol = LinearGaussianPolicy(np.zeros((m, n)), np.zeros(m), cfg.init_variance * np.eye(m))
     previous, max_kl = pol, cfg.max_kl
     visited = [pol]
+    stayed_in: list[LinearGaussianPolicy] = []  # policies a whole round stayed in the box with
     data = Transitions.empty(n, m)
     history = []
     first = int(cfg.warmup * cfg.steps)
@@ -152,6 +153,8 @@ def learning_loop(
         if k == cfg.rounds - 1:  # the last learning round leaves room for the validation
             budget = cfg.steps - last - ro.steps
         escaped = collect(ro, explore(pol, cfg.explore_variance), budget, data)
+        if not escaped:
+            stayed_in.append(pol)
         if escaped and k > 0:
             # The last update destabilised the system: undo it and strike the policy from the
             # fallbacks. If that step had been refused, `previous` is the same policy: go back
@@ -171,6 +174,27 @@ def learning_loop(
         history.append((ro.steps, pol))
         if progress:
             progress(ro.steps, cfg.steps)
+    if not any(pol is v for v in stayed_in):  # a fallback never seen inside the box
+        if not stayed_in:
+            raise NotAdmissibleError(
+                "policy",
+                "every policy the learner tried left the observation box: it found no "
+                "stabilising policy. It starts from mean 0, so the uncontrolled system must "
+                "not outgrow the discount (2A + C^2 < rho for a scalar problem)",
+                "admissibility conditions (iv)-(v) of Section 4",
+            )
+        pol = stayed_in[-1]
+    growth = StabilityCheck.fit(data, env.dt).growth(pol)
+    if growth >= env.rho:
+        raise NotAdmissibleError(
+            "policy",
+            f"the learner found no admissible policy: the best it has (mean gain "
+            f"{pol.mean_gain.ravel()}) has an estimated "
+            f"second-moment growth rate {growth:.3g} >= rho = {env.rho:g} (fitted on its data). "
+            "It starts from mean 0, so the uncontrolled system must not outgrow the discount "
+            "(2A + C^2 < rho for a scalar problem)",
+            "admissibility conditions (iv)-(v) of Section 4",
+        )
     return LearnResult(pol, ro.steps, tuple(history), name)
 
 

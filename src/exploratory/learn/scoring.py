@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..evaluate import evaluate_policy
 from ..lq import solve
 from ..policy import LinearGaussianPolicy
@@ -57,19 +58,36 @@ class GapEnds:
 
 
 def gap_ends(problem: LQProblem, x0_low: float = -2.0, x0_high: float = 2.0) -> GapEnds:
-    """E V*(X0) and E J0(X0) (see :class:`GapEnds`), exact."""
+    """E V*(X0) and E J0(X0) (see :class:`GapEnds`), exact.
+
+    Raises:
+        ParameterError: if J0 is not finite (the trivial policy is not admissible) or if
+            E V* = E J0 (the gap left would be 0/0).
+    """
     opt = solve(problem)
     star = opt.policy
     trivial = LinearGaussianPolicy(
         np.zeros_like(star.mean_gain), np.zeros_like(star.mean_offset), star.covariance
     )
     ev0 = evaluate_policy(problem, trivial)
+    if not ev0.admissible:
+        raise ParameterError(
+            "A, C",
+            "the gap left needs the trivial policy N(0, Sigma*) to be admissible (for a scalar "
+            f"problem 2A + C^2 < rho); its second moments grow at rate {ev0.growth_rate:.6g} "
+            f">= rho = {problem.rho:g}",
+            "the scoring of issue 4; conditions (iv)-(v) of Section 4",
+        )
     vstar = _mean_uniform(problem, opt.k2, opt.k1, opt.k0, x0_low, x0_high)
-    j0 = (
-        _mean_uniform(problem, ev0.k2, ev0.k1, ev0.k0, x0_low, x0_high)
-        if ev0.admissible
-        else -np.inf
-    )
+    j0 = _mean_uniform(problem, ev0.k2, ev0.k1, ev0.k0, x0_low, x0_high)
+    if not vstar - j0 > 1e-12 * max(1.0, abs(vstar)):
+        raise ParameterError(
+            "B, D, R, Q",
+            "the gap left is undefined: the trivial policy N(0, Sigma*) is already optimal "
+            f"(E V* - E J0 = {vstar - j0:.3g}); the mean of the control does not matter, as "
+            "when B = D = 0 and R = Q = 0",
+            "the scoring of issue 4",
+        )
     return GapEnds(vstar, j0)
 
 
