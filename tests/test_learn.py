@@ -364,3 +364,13 @@ def test_learner_refuses_when_it_finds_no_admissible_policy(learner, config):
     assert not evaluate_policy(p, LinearGaussianPolicy(0.0, 0.0, 1.0)).admissible
     with pytest.raises(NotAdmissibleError, match="2A \\+ C\\^2 < rho"):
         learner(LQVectorEnv(10, p, dt=0.01), config(steps=5000))
+
+
+def test_policy_evaluation_refuses_an_inadmissible_policy():
+    """N(0, 1) on A = 0.8, C = 0.2 has second moments growing at 2A + C^2 = 1.64 >= rho = 1
+    (App. C): its value is -inf, so the estimator must raise, not fit a quadratic."""
+    p = LQProblem(A=0.8, B=1.0, C=0.2, D=0.3, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
+    pol = LinearGaussianPolicy(np.zeros((1, 1)), np.zeros(1), np.eye(1))
+    assert evaluate_policy(p, pol).growth_rate == pytest.approx(1.64)
+    with pytest.raises(NotAdmissibleError, match="growth rate"):
+        evaluate_policy_td(LQVectorEnv(10, p, dt=0.01), pol, steps=5000)

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import NotAdmissibleError
 from ..policy import LinearGaussianPolicy
 
 __all__ = ["Transitions", "QCritic", "fit_critic", "fit_value", "value_features"]
@@ -371,6 +372,18 @@ class StabilityCheck:
         TQT = np.einsum("ki,abkl,lj->abij", T, self.Q, T)  # x-quadratic part of sigma sigma'
         L = L + TQT.reshape(n * n, n * n)
         return float(np.max(np.linalg.eigvals(L).real))
+
+    def require_admissible(self, pol: LinearGaussianPolicy, rho: float, why: str) -> None:
+        """Raise :class:`~exploratory.errors.NotAdmissibleError` if ``pol``'s estimated growth
+        rate is at least ``rho`` (its value is then -inf); ``why`` starts the message."""
+        g = self.growth(pol)
+        if g >= rho:
+            raise NotAdmissibleError(
+                "policy",
+                f"{why}: the estimated second-moment growth rate (fitted on the data) of mean "
+                f"gain {pol.mean_gain.ravel()} is {g:.3g} >= rho = {rho:g}, so its value is -inf",
+                "admissibility conditions (iv)-(v) of Section 4",
+            )
 
 
 def _mean_kl(new: LinearGaussianPolicy, old: LinearGaussianPolicy, x: np.ndarray) -> float:

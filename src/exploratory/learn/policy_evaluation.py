@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..policy import LinearGaussianPolicy
-from .critic import Transitions, fit_value
+from .critic import StabilityCheck, Transitions, fit_value
 from .env import LQVectorEnv
 from .rollout import Rollout, collect
 
@@ -64,12 +64,19 @@ def evaluate_policy_td(
     ``ito=True`` (default) estimates the continuous-time value, consistent at any dt on the
     environment's Euler chain; ``ito=False`` the value of the Euler chain itself, which differs
     by O(dt) (module docstring).
+
+    Raises:
+        NotAdmissibleError: if the policy's second-moment growth rate, estimated from the same
+            data (:class:`.critic.StabilityCheck`), is at least rho: its value is then -inf.
     """
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
     env_seed, act_seed = np.random.SeedSequence(seed).spawn(2)
     obs, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
     ro = Rollout(env, obs, np.random.default_rng(act_seed))
     data = Transitions.empty(n, m)
-    collect(ro, policy, steps, data)
+    escaped = collect(ro, policy, steps, data)
+    StabilityCheck.fit(data, env.dt).require_admissible(
+        policy, env.rho, f"no finite value to estimate ({escaped} steps left the box)"
+    )
     k0, k1, K2 = fit_value(data, policy, env.lam, env.rho, env.dt, ito=ito)
     return PolicyEvaluationResult(k0, k1, K2, ro.steps)

@@ -184,17 +184,12 @@ def learning_loop(
                 "admissibility conditions (iv)-(v) of Section 4",
             )
         pol = stayed_in[-1]
-    growth = StabilityCheck.fit(data, env.dt).growth(pol)
-    if growth >= env.rho:
-        raise NotAdmissibleError(
-            "policy",
-            f"the learner found no admissible policy: the best it has (mean gain "
-            f"{pol.mean_gain.ravel()}) has an estimated "
-            f"second-moment growth rate {growth:.3g} >= rho = {env.rho:g} (fitted on its data). "
-            "It starts from mean 0, so the uncontrolled system must not outgrow the discount "
-            "(2A + C^2 < rho for a scalar problem)",
-            "admissibility conditions (iv)-(v) of Section 4",
-        )
+    StabilityCheck.fit(data, env.dt).require_admissible(
+        pol,
+        env.rho,
+        "the learner found no admissible policy. It starts from mean 0, so the uncontrolled "
+        "system must not outgrow the discount (2A + C^2 < rho for a scalar problem)",
+    )
     return LearnResult(pol, ro.steps, tuple(history), name)
 
 
