@@ -345,3 +345,15 @@ def test_simulate_an_inadmissible_policy_exits_2(tmp_path, capsys):
     )
     assert code == 2 and out == "" and "second moments grow at rate" in err
     assert err.count("\n") == 1
+
+
+def test_learn_sac_without_the_extra_exits_2(tmp_path, capsys):
+    """Without the 'sac' extra, `--algorithm sac` says how to install it (exit 2, no traceback)."""
+    import importlib.util
+
+    pytest.importorskip("gymnasium")
+    if importlib.util.find_spec("stable_baselines3") and importlib.util.find_spec("torch"):
+        pytest.skip("the 'sac' extra is installed")
+    _, cfg = _learning_config(tmp_path, "P1")
+    code, _, err = run(capsys, "learn", "--config", cfg, "--steps", "1000", "--algorithm", "sac")
+    assert code == 2 and "pip install 'exploratory[sac]'" in err and err.count("\n") == 1

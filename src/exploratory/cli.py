@@ -366,9 +366,12 @@ def cmd_learn(args: argparse.Namespace) -> int:
     if args.algorithm == "sac":
         from .learn.sac import sac_learn
 
-        res = sac_learn(
-            p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar, score_network=True
-        )
+        try:
+            res = sac_learn(
+                p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar, score_network=True
+            )
+        except ImportError as e:  # the 'sac' extra is missing
+            raise UsageError(f"--algorithm sac: {e}") from None
     else:
         env = LQVectorEnv(10, p, dt=args.dt)
         if args.algorithm == "q-learning":
