@@ -66,6 +66,12 @@ def test_env_reward_and_dynamics_are_the_problem_s():
     assert (env.lam, env.rho, env.dt) == (p.lam, p.rho, 0.01)
     with pytest.raises(ParameterError, match="dt"):
         LQEnv(p, dt=0.0)
+    with pytest.raises(ParameterError, match="action: must be finite"):
+        env.step(np.array([np.nan]))
+    venv = LQVectorEnv(4, p)
+    venv.reset(seed=0)
+    with pytest.raises(ParameterError, match=r"action: must hold 4 x 1 numbers, got shape \(3,\)"):
+        venv.step(np.zeros(3))
 
 
 def test_episode_length_and_out_of_bounds_truncation():

@@ -19,7 +19,8 @@ Spaces and their bounds:
   did not occur in the documented checks (``tests/test_learn.py``): with the optimal and the
   trivial policy on each test problem, no action was clipped. So the clipping
   changes those policies' values by exactly 0, well within 1e-6. The check uses 10^6 steps per
-  problem and policy.
+  problem and policy. An action with NaN or inf, or of the wrong size, raises
+  :class:`~exploratory.errors.ParameterError` (rather than a NaN state and reward).
 * **Observations** lie in the Box [-``obs_bound``, ``obs_bound``]^n (default 100). If the state
   leaves it (a diverging policy), the episode is *truncated* at that step,
   ``info["out_of_bounds"]`` is True, and the observation returned is the state clipped to the
@@ -93,7 +94,14 @@ class _Dynamics:
         self.sq = np.sqrt(dt)
 
     def step(self, x: np.ndarray, a: np.ndarray, rng: np.random.Generator):
-        a = np.asarray(a, dtype=float).reshape(x.shape[0], self.p.m)
+        a = np.asarray(a, dtype=float)
+        if a.size != x.shape[0] * self.p.m:
+            raise ParameterError(
+                "action", f"must hold {x.shape[0]} x {self.p.m} numbers, got shape {a.shape}"
+            )
+        a = a.reshape(x.shape[0], self.p.m)
+        if not np.all(np.isfinite(a)):
+            raise ParameterError("action", "must be finite (got NaN or inf)")
         clipped = np.any(np.abs(a) > 1.0, axis=-1)
         u = self.s * np.clip(a, -1.0, 1.0)
         r = self.p.reward(x, u) * self.dt
