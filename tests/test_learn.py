@@ -380,3 +380,14 @@ def test_policy_evaluation_refuses_an_inadmissible_policy():
     assert evaluate_policy(p, pol).growth_rate == pytest.approx(1.64)
     with pytest.raises(NotAdmissibleError, match="growth rate"):
         evaluate_policy_td(LQVectorEnv(10, p, dt=0.01), pol, steps=5000)
+
+
+def test_learner_refuses_when_every_round_left_the_box(monkeypatch):
+    """If no round stayed in the observation box, the learner has seen no policy it could
+    return (docs/learning.md, Safeguards): it must raise, not return the last one tried."""
+    from exploratory.learn import rollout
+
+    real_collect = rollout.collect
+    monkeypatch.setattr(rollout, "collect", lambda *a, **k: real_collect(*a, **k) or 1)
+    with pytest.raises(NotAdmissibleError, match="every policy the learner tried left the"):
+        q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(steps=5000))

@@ -13,6 +13,11 @@ from ..policy import LinearGaussianPolicy
 from .critic import StabilityCheck, Transitions, fit_critic, natural_step
 from .env import LQVectorEnv
 
+_START = (
+    "It starts from mean 0, so the uncontrolled system must not outgrow the discount "
+    "(2A + C^2 < rho for a scalar problem)"
+)
+
 Progress = Callable[[int, int], None]
 """A progress callback: ``progress(env_steps_done, env_steps_total)`` after each update."""
 
@@ -179,16 +184,12 @@ def learning_loop(
             raise NotAdmissibleError(
                 "policy",
                 "every policy the learner tried left the observation box: it found no "
-                "stabilising policy. It starts from mean 0, so the uncontrolled system must "
-                "not outgrow the discount (2A + C^2 < rho for a scalar problem)",
+                f"stabilising policy. {_START}",
                 "admissibility conditions (iv)-(v) of Section 4",
             )
         pol = stayed_in[-1]
     StabilityCheck.fit(data, env.dt).require_admissible(
-        pol,
-        env.rho,
-        "the learner found no admissible policy. It starts from mean 0, so the uncontrolled "
-        "system must not outgrow the discount (2A + C^2 < rho for a scalar problem)",
+        pol, env.rho, f"the learner found no admissible policy. {_START}"
     )
     return LearnResult(pol, ro.steps, tuple(history), name)
 
