@@ -384,10 +384,10 @@ def test_policy_evaluation_refuses_an_inadmissible_policy():
 
 def test_learner_refuses_when_every_round_left_the_box(monkeypatch):
     """If no round stayed in the observation box, the learner has seen no policy it could
-    return (docs/learning.md, Safeguards): it must raise, not return the last one tried."""
+    return (docs/learning.md, Safeguards): it must raise, not return the one it fell back to."""
     from exploratory.learn import rollout
 
     real_collect = rollout.collect
     monkeypatch.setattr(rollout, "collect", lambda *a, **k: real_collect(*a, **k) or 1)
-    with pytest.raises(NotAdmissibleError, match="every policy the learner tried left the"):
+    with pytest.raises(NotAdmissibleError, match="no round with the policy the learner would"):
         q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(steps=5000))

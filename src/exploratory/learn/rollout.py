@@ -179,15 +179,13 @@ def learning_loop(
         history.append((ro.steps, pol))
         if progress:
             progress(ro.steps, cfg.steps)
-    if not any(pol is v for v in stayed_in):  # a fallback never seen inside the box
-        if not stayed_in:
-            raise NotAdmissibleError(
-                "policy",
-                "every policy the learner tried left the observation box: it found no "
-                f"stabilising policy. {_START}",
-                "admissibility conditions (iv)-(v) of Section 4",
-            )
-        pol = stayed_in[-1]
+    if not any(pol is v for v in stayed_in):  # e.g. the first policy, if its warm-up escaped
+        raise NotAdmissibleError(
+            "policy",
+            "no round with the policy the learner would return stayed in the observation box: "
+            f"it found no stabilising policy. {_START}",
+            "admissibility conditions (iv)-(v) of Section 4",
+        )
     StabilityCheck.fit(data, env.dt).require_admissible(
         pol, env.rho, f"the learner found no admissible policy. {_START}"
     )
