@@ -314,8 +314,9 @@ def test_learn_bad_input_exit_2_one_line(extra, fragment, tmp_path, capsys):
 
 
 def test_learn_reports_an_inadmissible_policy_as_such(tmp_path, capsys, monkeypatch):
-    """Should a learner return an inadmissible policy, the JSON stays valid JSON (no Infinity),
-    says so, and gives no gap; the text says the regret is undefined."""
+    """Should a learner return an inadmissible policy (SAC's linear-Gaussian fit can be one; a
+    stub stands in here), the JSON stays valid JSON (no Infinity), says so, and gives no gap;
+    the text says the regret is undefined."""
     pytest.importorskip("gymnasium")
     import exploratory.learn.q_learning as ql
     from exploratory.learn.rollout import LearnResult

@@ -344,7 +344,9 @@ def test_bad_x0_named():
 def test_mc_value_refuses_an_inadmissible_linear_policy(backend):
     """u = 5x with B > 0 makes E X^2 grow at rate 2(A + 5B) + (C + 5D)^2 > rho (App. C): the
     value is -inf, so mc_value raises instead of returning an estimate of V_T, and the
-    message gives the growth rate; an admissible policy with the same shapes is accepted."""
+    message gives the growth rate. The same holds for the Dirac policy u = 5x, while u = -0.5x
+    is simulated: its moment rates are A - 0.5B = -0.7 (first) and 2(A - 0.5B) + (C - 0.5D)^2
+    = -1.3775 (second), both < rho."""
     from exploratory import LinearGaussianPolicy, NotAdmissibleError
 
     p = LQProblem(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2)
@@ -353,9 +355,8 @@ def test_mc_value_refuses_an_inadmissible_linear_policy(backend):
     assert evaluate_policy(p, bad).growth_rate == pytest.approx(rate)
     with pytest.raises(NotAdmissibleError, match=f"policy: second moments grow at rate {rate:.6g}"):
         mc_value(p, bad, 1.0, paths=64, dt=0.05, seed=0, backend=backend)
-    for dirac in (DiracPolicy(5.0, 0.0), DiracPolicy(-0.5, 0.0)):
-        if evaluate_policy(p, dirac).admissible:
-            assert math.isfinite(mc_value(p, dirac, 1.0, paths=64, dt=0.05, seed=0).value)
-        else:
-            with pytest.raises(NotAdmissibleError):
-                mc_value(p, dirac, 1.0, paths=64, dt=0.05, seed=0, backend=backend)
+    with pytest.raises(NotAdmissibleError, match="second moments grow"):
+        mc_value(p, DiracPolicy(5.0, 0.0), 1.0, paths=64, dt=0.05, seed=0, backend=backend)
+    good = DiracPolicy(-0.5, 0.0)
+    assert evaluate_policy(p, good).growth_rate == pytest.approx(max(-0.7, -1.3775))
+    assert math.isfinite(mc_value(p, good, 1.0, paths=64, dt=0.05, seed=0, backend=backend).value)

@@ -135,6 +135,10 @@ def learning_loop(
     policy: if it escapes the box, the previous policy is returned instead. The agent returns
     only a policy it has seen stay inside the box. Without a model it cannot certify
     admissibility, but this rules out the diverging policies it can observe.
+
+    Raises:
+        NotAdmissibleError: if no round with the policy it would return stayed in the box, or
+            that policy's growth rate, estimated on all the data, is at least rho.
     """
     if cfg.rounds < 1 or cfg.steps < 2 * (cfg.rounds + 1) * env.num_envs:
         raise ParameterError(
