@@ -2,6 +2,8 @@
 
 * gap left = E[V*(X0) - J(X0)] / E[V*(X0) - J0(X0)], a ratio of means over X0 ~ U(lo, hi)^n,
   with J0 the value of the trivial policy N(0, Sigma*);
+* the gap at a state x0, (V*(x0) - J(x0)) / (V*(x0) - J0(x0)): the regret over the trivial
+  policy's regret there (well conditioned where V*(x0) is near 0, unlike the relative regret);
 * relative regret (V*(x) - J(x)) / |V*(x)| at given states;
 * parameter errors: the mean gain and offset, and the covariance relative to Sigma*.
 
@@ -22,7 +24,7 @@ from ..lq import solve
 from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
 
-__all__ = ["Score", "score_policy", "GapEnds", "gap_ends", "mean_value"]
+__all__ = ["Score", "score_policy", "GapEnds", "gap_ends", "mean_value", "pointwise_gap"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,13 @@ class GapEnds:
     trivial: float
 
 
+def trivial_policy(star: LinearGaussianPolicy) -> LinearGaussianPolicy:
+    """N(0, Sigma*): the optimum's covariance with the mean set to 0 (the gap's reference)."""
+    return LinearGaussianPolicy(
+        np.zeros_like(star.mean_gain), np.zeros_like(star.mean_offset), star.covariance
+    )
+
+
 def gap_ends(problem: LQProblem, x0_low: float = -2.0, x0_high: float = 2.0) -> GapEnds:
     """E V*(X0) and E J0(X0) (see :class:`GapEnds`), exact.
 
@@ -65,11 +74,7 @@ def gap_ends(problem: LQProblem, x0_low: float = -2.0, x0_high: float = 2.0) -> 
             E V* = E J0 (the gap left would be 0/0).
     """
     opt = solve(problem)
-    star = opt.policy
-    trivial = LinearGaussianPolicy(
-        np.zeros_like(star.mean_gain), np.zeros_like(star.mean_offset), star.covariance
-    )
-    ev0 = evaluate_policy(problem, trivial)
+    ev0 = evaluate_policy(problem, trivial_policy(opt.policy))
     if not ev0.admissible:
         raise ParameterError(
             "A, C",
@@ -128,3 +133,21 @@ def score_policy(
         v = float(opt.value(x))
         regret[s] = (v - float(ev.value(x))) / abs(v)
     return Score(float(gap), regret, gain_err, off_err, vr, True)
+
+
+def pointwise_gap(problem: LQProblem, policy: LinearGaussianPolicy, x0) -> float:
+    """(V*(x0) - J(x0)) / (V*(x0) - J0(x0)), exact: the regret at ``x0`` over the regret of the
+    trivial policy N(0, Sigma*) there (inf for an inadmissible policy).
+
+    Raises:
+        ParameterError: as :func:`gap_ends`, if J0 is not finite.
+    """
+    gap_ends(problem)
+    opt = solve(problem)
+    x = x0 if problem.is_scalar else np.broadcast_to(np.asarray(x0, float), (problem.n,))
+    ev = evaluate_policy(problem, policy)
+    if not ev.admissible:
+        return np.inf
+    v = float(opt.value(x))
+    j0 = float(evaluate_policy(problem, trivial_policy(opt.policy)).value(x))
+    return (v - float(ev.value(x))) / (v - j0)
