@@ -58,7 +58,8 @@ def scalar_problem(seed: int) -> LQProblem:
 
     Example:
         >>> p = scalar_problem(0)
-        >>> p.rho > max(0.0, 2 * float(p.A) + float(p.C) ** 2)
+        >>> A, C = p.A.item(), p.C.item()
+        >>> p.rho > max(0.0, 2 * A + C**2)
         True
     """
     _check_seed(seed)
