@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from exploratory.examples import learning_problems
-from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic
 from exploratory.learn.env import LQVectorEnv
 from exploratory.learn.q_learning import QLearningConfig, q_learning
 from exploratory.learn.scoring import score_policy
@@ -33,7 +32,7 @@ def main() -> None:
                 res = (
                     q_learning(env, QLearningConfig(seed=seed))
                     if alg == "q-learning"
-                    else actor_critic(env, ActorCriticConfig(seed=seed))
+                    else q_learning(env, QLearningConfig(seed=seed, alpha=0.7))
                 )
                 g.append(score_policy(p, res.policy).gap_left)
             g = np.array(g)

@@ -11,7 +11,8 @@ generator before any method was changed in response to it; the results record th
 
 **What is measured** (default settings, as ``exploratory learn`` and ``exploratory hjb`` run):
 
-* learning, scalar: q-learning and actor-critic at 10k and 50k environment steps, dt = 0.01;
+* learning, scalar: q-learning (alpha = 1) and the natural actor-critic (alpha = 0.7) at 10k
+  and 50k environment steps, dt = 0.01;
   the gap left over X0 ~ U(-2, 2), and the gap at x0 = -1 and +1, i.e. the regret
   V*(x0) - J(x0) over the trivial policy N(0, phi*)'s regret there; all scored exactly (moment
   equations). The relative regret (V* - J)/|V*| is reported, not targeted: it is
@@ -36,7 +37,7 @@ SPLIT = {
     "train": {"scalar": range(0, 60), "matrix": range(0, 15), "seeds": (0, 1, 2)},
     "test": {"scalar": range(1000, 1100), "matrix": range(1000, 1020), "seeds": (100, 101, 102)},
 }
-LEARNERS = ("q-learning", "actor-critic")
+LEARNERS = {"q-learning": 1.0, "actor-critic": 0.7}  # the actor's step alpha
 SCALAR_BUDGETS = (10_000, 50_000)
 MATRIX_BUDGET = 50_000
 DT = 0.01
@@ -60,10 +61,9 @@ def learn_run(job: tuple[str, int, str, int, int]) -> dict:
     """One learning run, scored exactly: (kind, problem seed, learner, steps, learner seed)."""
     from exploratory.errors import ExploratoryError
     from exploratory.family import matrix_problem, scalar_problem
-    from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic
     from exploratory.learn.env import LQVectorEnv
     from exploratory.learn.q_learning import QLearningConfig, q_learning
-    from exploratory.learn.scoring import pointwise_gap, score_policy
+    from exploratory.learn.scoring import score_policy
 
     kind, pseed, alg, steps, seed = job
     p = scalar_problem(pseed) if kind == "scalar" else matrix_problem(pseed)
@@ -71,10 +71,7 @@ def learn_run(job: tuple[str, int, str, int, int]) -> dict:
     t0 = time.perf_counter()
     env = LQVectorEnv(10, p, dt=DT)
     try:
-        if alg == "q-learning":
-            res = q_learning(env, QLearningConfig(steps=steps, seed=seed))
-        else:
-            res = actor_critic(env, ActorCriticConfig(steps=steps, seed=seed))
+        res = q_learning(env, QLearningConfig(steps=steps, seed=seed, alpha=LEARNERS[alg]))
     except ExploratoryError as e:
         row.update(status="refused", error=str(e), seconds=time.perf_counter() - t0)
         return row
@@ -82,7 +79,7 @@ def learn_run(job: tuple[str, int, str, int, int]) -> dict:
     sc = score_policy(p, res.policy)
     row.update(status="ok", gap=_num(sc.gap_left), admissible=sc.admissible)
     row["regret"] = {str(k): _num(v) for k, v in sc.regret.items()}
-    row["gap_at"] = {str(x): _num(pointwise_gap(p, res.policy, x)) for x in (-1.0, 1.0)}
+    row["gap_at"] = {str(x): _num(v) for x, v in sc.gap_at.items()}
     row["unchanged"] = bool(
         np.allclose(res.policy.mean_gain, 0)
         and np.allclose(res.policy.mean_offset, 0)

@@ -303,6 +303,8 @@ def test_learn_same_seed_same_output_and_text_table(tmp_path, capsys):
         (["--dt", "-1"], "dt: must be finite and > 0"),
         # P1 has C = 0.4: with A = 0.8, 2A + C^2 = 1.76 >= rho = 1, so J0 = -inf
         (["--A", "0.8"], "A, C: the gap left needs the trivial policy"),
+        (["--alpha", "2"], "alpha: must be in (0, 1]"),
+        (["--algorithm", "plug-in", "--alpha", "0.5"], "--alpha: only --algorithm q-learning"),
         (["--B", "0", "--D", "0", "--R", "0", "--Q", "0"], "B, D, R, Q: the gap left is undefined"),
     ],
 )
@@ -319,7 +321,7 @@ def test_learn_reports_an_inadmissible_policy_as_such(tmp_path, capsys, monkeypa
     the text says the regret is undefined."""
     pytest.importorskip("gymnasium")
     import exploratory.learn.q_learning as ql
-    from exploratory.learn.rollout import LearnResult
+    from exploratory.learn.result import LearnResult
 
     bad = LinearGaussianPolicy(np.array([[5.0]]), np.zeros(1), np.eye(1))  # u = 5x, B > 0
     monkeypatch.setattr(ql, "q_learning", lambda *a, **k: LearnResult(bad, 100, (), "stub"))
@@ -333,6 +335,37 @@ def test_learn_reports_an_inadmissible_policy_as_such(tmp_path, capsys, monkeypa
     assert code == 0 and d["admissible"] is False and d["gap_left"] is None
     code, text, _ = run(capsys, "learn", "--config", cfg, "--steps", "1000")
     assert code == 0 and "not admissible" in text and "-inf" in text
+
+
+def test_learn_flags_are_the_config_fields_with_their_docstrings(capsys):
+    """Every QLearningConfig field is a `learn` option whose help is the field's docstring."""
+    pytest.importorskip("gymnasium")
+    from exploratory.cli import build_parser
+    from exploratory.learn.q_learning import QLearningConfig, config_fields
+
+    learn = build_parser()._subparsers._group_actions[0].choices["learn"]
+    helps = {a.option_strings[0]: a.help for a in learn._actions if a.option_strings}
+    for name, default, text in config_fields():
+        flag = f"--{name.replace('_', '-')}"
+        assert flag in helps, flag
+        if name not in ("steps", "seed"):
+            assert text.split()[0] in helps[flag] and str(default) in helps[flag]
+    assert len(config_fields()) == len(QLearningConfig.__dataclass_fields__)
+
+
+def test_learn_initial_policy_where_the_start_is_inadmissible(tmp_path, capsys):
+    """A = 5 (solvable; the zero-mean start has a value of -inf): without an initial policy the
+    command exits 2 naming --initial-policy; with one, it learns and measures the gap from it."""
+    pytest.importorskip("gymnasium")
+    p, cfg = _learning_config(tmp_path, "P3")
+    code, _, err = run(capsys, "learn", "--config", cfg, "--A", "5")
+    assert code == 2 and "--initial-policy" in err and err.count("\n") == 1
+    init = tmp_path / "init.json"
+    init.write_text(json.dumps({"mean_gain": -8.0, "mean_offset": 0.0, "covariance": 1.0}))
+    flags = ["--A", "5", "--initial-policy", str(init), "--action-scale", "200", "--json"]
+    code, out, _ = run(capsys, "learn", "--config", cfg, *flags)
+    d = json.loads(out)
+    assert code == 0 and d["gap_reference"] == "the reference policy" and d["gap_left"] < 0.02
 
 
 def test_simulate_an_inadmissible_policy_exits_2(tmp_path, capsys):

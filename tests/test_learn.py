@@ -1,5 +1,7 @@
-"""Learning (issue 4): the environment contract, and the learners scored exactly by the moment
-equations. Seeds 100+ are held out: the defaults were chosen on seeds 0-7 (docs/learning.md)."""
+"""Learning: the environment contract, and the learners scored exactly by the moment equations.
+
+The problems here are the development problems (``examples.learning_problems``) and problems
+of the family's train split; the family's test split is used by the benchmark only."""
 
 from __future__ import annotations
 
@@ -13,14 +15,12 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from exploratory import (  # noqa: E402
     LinearGaussianPolicy,
     LQProblem,
-    NotAdmissibleError,
     ParameterError,
     evaluate_policy,
     solve,
 )
 from exploratory.examples import learning_problems  # noqa: E402
 from exploratory.learn import ENV_ID, LQEnv, LQVectorEnv  # noqa: E402
-from exploratory.learn.actor_critic import ActorCriticConfig, actor_critic  # noqa: E402
 from exploratory.learn.policy_evaluation import evaluate_policy_td  # noqa: E402
 from exploratory.learn.q_learning import QLearningConfig, q_learning  # noqa: E402
 from exploratory.learn.scoring import score_policy  # noqa: E402
@@ -30,7 +30,7 @@ SCALAR = {k: _PROBLEMS[k].to_dict() for k in ("P1", "P2", "P3")}
 TWO_STATE = _PROBLEMS["2-state"]
 LEARNERS = {
     "q-learning": lambda env, seed: q_learning(env, QLearningConfig(seed=seed)),
-    "actor-critic": lambda env, seed: actor_critic(env, ActorCriticConfig(seed=seed)),
+    "actor-critic": lambda env, seed: q_learning(env, QLearningConfig(seed=seed, alpha=0.7)),
 }
 
 
@@ -137,9 +137,10 @@ def test_same_seed_same_parameters_bit_for_bit():
     b = q_learning(LQVectorEnv(10, p), QLearningConfig(seed=7))
     assert np.array_equal(a.policy.mean_gain, b.policy.mean_gain)
     assert np.array_equal(a.policy.covariance, b.policy.covariance)
-    c = actor_critic(LQVectorEnv(10, p), ActorCriticConfig(seed=7))
-    d = actor_critic(LQVectorEnv(10, p), ActorCriticConfig(seed=7))
+    c = q_learning(LQVectorEnv(10, p), QLearningConfig(seed=7, alpha=0.7))
+    d = q_learning(LQVectorEnv(10, p), QLearningConfig(seed=7, alpha=0.7))
     assert np.array_equal(c.policy.mean_offset, d.policy.mean_offset)
+    assert [e.to_dict() for e in c.history] == [e.to_dict() for e in d.history]
 
 
 @pytest.mark.parametrize("which", ["optimal", "other"])
@@ -161,9 +162,11 @@ def test_policy_evaluation_recovers_the_value(which):
 
 def test_learner_errors_named():
     with pytest.raises(ParameterError, match="alpha"):
-        actor_critic(LQVectorEnv(2, SCALAR["P1"]), ActorCriticConfig(alpha=1.5))
-    with pytest.raises(ParameterError, match="steps, rounds"):
+        q_learning(LQVectorEnv(2, SCALAR["P1"]), QLearningConfig(alpha=1.5))
+    with pytest.raises(ParameterError, match="steps: must be an integer >= 2"):
         q_learning(LQVectorEnv(2, SCALAR["P1"]), QLearningConfig(steps=3))
+    with pytest.raises(ParameterError, match="increment"):
+        q_learning(LQVectorEnv(2, SCALAR["P1"]), QLearningConfig(increment="euler"))
 
 
 def _robust_se(F, y):
@@ -179,14 +182,13 @@ def test_plug_in_estimates_the_model():
     """The reward coefficients are exact (noise-free regression). The drift and the noise
     tensor C^2, CD, D^2 agree with the truth within 4 robust standard errors of their
     regressions."""
-    from exploratory.learn.critic import Transitions, _quad_features
+    from exploratory.learn.collect import collect, start
     from exploratory.learn.plug_in import estimate_problem
-    from exploratory.learn.rollout import Rollout, collect
+    from exploratory.learn.transitions import Transitions, quadratic_monomials
 
     p = LQProblem(**SCALAR["P1"])
     env = LQVectorEnv(20, p)
-    obs, _ = env.reset(seed=0)
-    ro = Rollout(env, obs, np.random.default_rng(1))
+    ro = start(env, 0)
     data = Transitions.empty(1, 1)
     collect(ro, LinearGaussianPolicy(np.zeros((1, 1)), np.zeros(1), np.eye(1)), 200_000, data)
     est = estimate_problem(data, env.dt, p.rho, p.lam)
@@ -198,7 +200,7 @@ def test_plug_in_estimates_the_model():
     _, se1 = _robust_se(F1, dX / env.dt)
     assert abs(est.A[0, 0] - p.A[0, 0]) < 4 * se1[1]
     assert abs(est.B[0, 0] - p.B[0, 0]) < 4 * se1[2]
-    _, se2 = _robust_se(_quad_features(z), dX**2 / env.dt)  # monomials 1, x, u, x^2, xu, u^2
+    _, se2 = _robust_se(quadratic_monomials(z), dX**2 / env.dt)  # monomials 1, x, u, x^2, xu, u^2
     C, D = est.C[:, 0, 0], est.D[:, 0, 0]
     c, d = float(p.C.ravel()[0]), float(p.D.ravel()[0])
     assert abs(np.sum(C * C) - c * c) < 4 * se2[3]
@@ -218,9 +220,10 @@ def test_plug_in_reference_learner(name):
 
 def test_policy_evaluation_at_coarse_dt_targets_the_continuous_value():
     """At dt = 0.05 the Euler chain's value is about 6 % off the continuous-time value at
-    x0 = +-1. The Ito-corrected estimator recovers the continuous value (moment equations), the
-    plain discrete one the chain's (the exact expectation of the chain, ``discrete_value``):
-    each within 4 standard errors over seeds, while the two targets are > 8 of them apart."""
+    x0 = +-1. The Ito-corrected estimators (with and without the control variate) recover the
+    continuous value (moment equations), the plain discrete one the chain's (the exact
+    expectation of the chain, ``discrete_value``): each within 4 standard errors over seeds,
+    while the two targets are > 8 of them apart."""
     from exploratory.evaluate import discrete_value
 
     p = _PROBLEMS["ANCHORS"]
@@ -228,12 +231,12 @@ def test_policy_evaluation_at_coarse_dt_targets_the_continuous_value():
     dt, xs = 0.05, (-1.0, 1.0)
     exact = np.array([evaluate_policy(p, pol).value(x) for x in xs])
     chain = np.array([discrete_value(p, pol, x, dt=dt, steps=4000, mode="sampled") for x in xs])
-    for ito, target in ((True, exact), (False, chain)):
+    for increment, target in (("control-variate", exact), ("ito", exact), ("discrete", chain)):
         est = np.array(
             [
                 [float(np.ravel(r.value(x))[0]) for x in xs]
                 for r in (
-                    evaluate_policy_td(LQVectorEnv(10, p, dt=dt), pol, 100_000, s, ito=ito)
+                    evaluate_policy_td(LQVectorEnv(10, p, dt=dt), pol, 100_000, s, increment)
                     for s in range(100, 106)
                 )
             ]
@@ -282,112 +285,3 @@ def test_ito_corrected_q_learning_beats_the_chain_floor_at_coarse_dt():
     for seed in (100, 101, 102):
         res = q_learning(LQVectorEnv(10, p, dt=0.05), QLearningConfig(steps=20_000, seed=seed))
         assert score_policy(p, res.policy).gap_left < floor
-
-
-def test_learner_retreats_from_an_inadmissible_step():
-    """P2, seed 129: the noisy early veto lets a first step to an inadmissible gain through
-    (growth rate >= rho, by the moment equations). The learner must notice from its data, go back,
-    and still end below a 2 % gap (docs/learning.md, Safeguards)."""
-    p = _PROBLEMS["P2"]
-    res = q_learning(LQVectorEnv(10, p, dt=0.01), QLearningConfig(seed=129))
-    growth = [evaluate_policy(p, pol).growth_rate for _, pol in res.history]
-    assert growth[0] >= p.rho
-    assert score_policy(p, res.policy).gap_left < 0.02
-
-
-def _forced_escape(monkeypatch, refuse_round=None, growth=None):
-    """Run q-learning on ANCHORS with round 2's rollout reported as escaping the box. Records the
-    policy each natural step returned (``stepped``) and each critic was fitted to (``fitted``);
-    ``refuse_round`` makes that round's step return the policy unchanged, and ``growth`` replaces
-    the stability estimate after the escape."""
-    from exploratory.learn import rollout
-
-    stepped, fitted, calls = [], [], {"collect": 0}
-    real_collect, real_step, real_fit = rollout.collect, rollout.natural_step, rollout.fit_critic
-    real_growth = rollout.StabilityCheck.growth
-
-    def collect(*a, **k):
-        escaped = real_collect(*a, **k)
-        calls["collect"] += 1
-        return 1 if calls["collect"] == 3 else escaped
-
-    def natural_step(pol, *a, **k):
-        stepped.append(pol if len(stepped) == refuse_round else real_step(pol, *a, **k))
-        return stepped[-1]
-
-    def fit_critic(data, pol, *a, **k):
-        fitted.append(pol)
-        return real_fit(data, pol, *a, **k)
-
-    def estimate(self, pol):
-        return real_growth(self, pol) if calls["collect"] < 3 else growth(pol, stepped)
-
-    monkeypatch.setattr(rollout, "collect", collect)
-    monkeypatch.setattr(rollout, "natural_step", natural_step)
-    monkeypatch.setattr(rollout, "fit_critic", fit_critic)
-    if growth is not None:
-        monkeypatch.setattr(rollout.StabilityCheck, "growth", estimate)
-    env = LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05)
-    try:
-        q_learning(env, QLearningConfig(seed=0, steps=5000))
-        refused = False
-    except NotAdmissibleError:
-        refused = True
-    assert len(fitted) >= 3
-    return stepped, fitted, refused
-
-
-def test_retreat_never_returns_to_a_policy_that_escaped(monkeypatch):
-    """A policy whose round left the observation box is undone and struck from the fallback list,
-    even if the stability estimate rates it best (docs/learning.md, Safeguards): here every other
-    policy is estimated inadmissible, so the retreat must still choose among them."""
-    stepped, fitted, refused = _forced_escape(
-        monkeypatch, growth=lambda pol, stepped: 0.0 if pol is stepped[1] else 10.0
-    )
-    assert all(pol is not stepped[1] for pol in fitted[2:])  # round 2 escaped with stepped[1]
-    # every policy it may return is then estimated inadmissible: it must refuse to return one
-    assert refused
-
-
-def test_escape_after_a_refused_step_goes_further_back(monkeypatch):
-    """If the step before an escape was refused (natural_step returned the policy unchanged), the
-    'previous' policy is the one that escaped; the learner must fall back past it."""
-    stepped, fitted, refused = _forced_escape(monkeypatch, refuse_round=1)
-    escaped = stepped[0]  # used in rounds 1 and 2 (round 1's step was refused); 2 escaped
-    assert stepped[1] is escaped and fitted[1] is escaped
-    assert all(pol is not escaped for pol in fitted[2:])
-    assert not refused
-
-
-@pytest.mark.parametrize(
-    "learner, config", [(q_learning, QLearningConfig), (actor_critic, ActorCriticConfig)]
-)
-def test_learner_refuses_when_it_finds_no_admissible_policy(learner, config):
-    """A = 0.8, C = 0.2: the learners' first policy (mean 0) is inadmissible (2A + C^2 = 1.64
-    >= rho = 1, App. C), and within 5000 steps they find no better one. They must raise, naming
-    the condition, rather than return a policy whose value is -inf."""
-    p = LQProblem(A=0.8, B=1.0, C=0.2, D=0.3, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
-    assert not evaluate_policy(p, LinearGaussianPolicy(0.0, 0.0, 1.0)).admissible
-    with pytest.raises(NotAdmissibleError, match="2A \\+ C\\^2 < rho"):
-        learner(LQVectorEnv(10, p, dt=0.01), config(steps=5000))
-
-
-def test_policy_evaluation_refuses_an_inadmissible_policy():
-    """N(0, 1) on A = 0.8, C = 0.2 has second moments growing at 2A + C^2 = 1.64 >= rho = 1
-    (App. C): its value is -inf, so the estimator must raise, not fit a quadratic."""
-    p = LQProblem(A=0.8, B=1.0, C=0.2, D=0.3, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
-    pol = LinearGaussianPolicy(np.zeros((1, 1)), np.zeros(1), np.eye(1))
-    assert evaluate_policy(p, pol).growth_rate == pytest.approx(1.64)
-    with pytest.raises(NotAdmissibleError, match="growth rate"):
-        evaluate_policy_td(LQVectorEnv(10, p, dt=0.01), pol, steps=5000)
-
-
-def test_learner_refuses_when_every_round_left_the_box(monkeypatch):
-    """If no round stayed in the observation box, the learner has seen no policy it could
-    return (docs/learning.md, Safeguards): it must raise, not return the one it fell back to."""
-    from exploratory.learn import rollout
-
-    real_collect = rollout.collect
-    monkeypatch.setattr(rollout, "collect", lambda *a, **k: real_collect(*a, **k) or 1)
-    with pytest.raises(NotAdmissibleError, match="no round with the policy the learner would"):
-        q_learning(LQVectorEnv(10, _PROBLEMS["ANCHORS"], dt=0.05), QLearningConfig(steps=5000))

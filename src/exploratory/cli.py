@@ -344,15 +344,105 @@ def cmd_hjb(args: argparse.Namespace) -> int:
     return 0
 
 
-ALGORITHMS = ("q-learning", "actor-critic", "plug-in", "sac")
+ALGORITHMS = ("q-learning", "plug-in", "sac")
+
+
+def _learner_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The q-learning settings given on the command line (``--rounds`` ... ``--increment``)."""
+    from .learn.q_learning import config_fields
+
+    given = {}
+    for name, _, _ in config_fields():
+        v = getattr(args, f"learner_{name}", None)
+        if v is not None:
+            given[name] = v
+    return given
+
+
+def _run_learner(p: LQProblem, args: argparse.Namespace, initial: LinearGaussianPolicy | None):
+    """Dispatch to the learner ``--algorithm`` names; returns its LearnResult."""
+    from .learn.env import LQVectorEnv
+    from .learn.q_learning import QLearningConfig, q_learning
+
+    bar = ProgressBar("learn", enabled=None if not args.json else False)
+    options = _learner_options(args)
+    if args.algorithm != "q-learning" and (options or initial is not None):
+        given = [f"--{k.replace('_', '-')}" for k in options] + (
+            ["--initial-policy"] if initial is not None else []
+        )
+        raise UsageError(f"{', '.join(given)}: only --algorithm q-learning takes these options")
+    if args.algorithm == "sac":
+        from .learn.sac import sac_learn
+
+        try:
+            return sac_learn(
+                p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar, score_network=True
+            )
+        except ImportError as e:  # the 'sac' extra is missing
+            raise UsageError(f"--algorithm sac: {e}") from None
+    env = LQVectorEnv(10, p, dt=args.dt, horizon=args.horizon, action_scale=args.action_scale)
+    if args.algorithm == "plug-in":
+        from .learn.plug_in import PlugInConfig, plug_in
+
+        return plug_in(env, PlugInConfig(steps=args.steps, seed=args.seed), progress=bar)
+    cfg = QLearningConfig(steps=args.steps, seed=args.seed, **options)
+    return q_learning(env, cfg, progress=bar, initial_policy=_as_matrix_policy(initial))
+
+
+def _as_matrix_policy(pol: LinearGaussianPolicy | None) -> LinearGaussianPolicy | None:
+    """The learners see shape-(1,) spaces also for a scalar problem: matrix-form policies."""
+    if pol is None:
+        return None
+    return LinearGaussianPolicy(
+        np.atleast_2d(pol.mean_gain), np.atleast_1d(pol.mean_offset), np.atleast_2d(pol.covariance)
+    )
+
+
+def _learn_report(p: LQProblem, res: Any, initial: LinearGaussianPolicy | None) -> dict[str, Any]:
+    """The learned policy, its exact scores, and the learner's history, as JSON-ready data."""
+    from .learn.scoring import score_policy
+
+    pol = res.policy
+    if p.is_scalar:  # the learner saw shape-(1,) spaces; report the scalar policy
+        pol = LinearGaussianPolicy(
+            float(pol.mean_gain[0, 0]), float(pol.mean_offset[0]), float(pol.covariance[0, 0])
+        )
+    sc = score_policy(p, pol, reference=_reference(p, initial))
+    out = {
+        **pol.to_dict(),
+        "env_steps": res.env_steps,
+        "algorithm": res.algorithm,
+        "admissible": sc.admissible,
+        "gap_left": sc.gap_left if sc.admissible else None,  # inf is not JSON
+        "gap_reference": sc.reference,
+        "gap_at": {str(k): (v if sc.admissible else None) for k, v in sc.gap_at.items()},
+        "relative_regret": {str(k): v for k, v in sc.regret.items()},
+        "gain_error": sc.gain_error,
+        "offset_error": sc.offset_error,
+        "variance_ratio": sc.variance_ratio,
+        "optimal": solve(p).policy.to_dict(),
+        "history": [e.to_dict() for e in res.history],
+    }
+    net = getattr(res, "network", None)  # SAC: the network itself, beside its fit
+    if net is not None:
+        out["network_gap_left"] = net.gap_left
+        out["network_gap_left_se"] = net.se
+    return out
+
+
+def _reference(p: LQProblem, initial: LinearGaussianPolicy | None) -> LinearGaussianPolicy | None:
+    """The gap's reference: N(0, Sigma*), or the initial policy where N(0, Sigma*) has no
+    finite value."""
+    if initial is None:
+        return None
+    from .learn.scoring import trivial_policy
+
+    return None if evaluate_policy(p, trivial_policy(solve(p).policy)).admissible else initial
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
     try:
-        from .learn.actor_critic import ActorCriticConfig, actor_critic
-        from .learn.env import LQVectorEnv
-        from .learn.q_learning import QLearningConfig, q_learning
-        from .learn.scoring import gap_ends, score_policy
+        from .learn.scoring import gap_ends
     except ImportError as e:  # gymnasium missing
         raise UsageError(
             f"learning needs the 'learn' extra ({e.name} is missing): "
@@ -361,57 +451,28 @@ def cmd_learn(args: argparse.Namespace) -> int:
     p = problem_from_args(args)
     if args.steps < 100:
         raise UsageError(f"--steps: must be at least 100, got {args.steps}")
-    gap_ends(p)  # the scores must exist before any learning is spent
-    bar = ProgressBar("learn", enabled=None if not args.json else False)
-    if args.algorithm == "sac":
-        from .learn.sac import sac_learn
-
-        try:
-            res = sac_learn(
-                p, steps=args.steps, dt=args.dt, seed=args.seed, progress=bar, score_network=True
-            )
-        except ImportError as e:  # the 'sac' extra is missing
-            raise UsageError(f"--algorithm sac: {e}") from None
-    else:
-        env = LQVectorEnv(10, p, dt=args.dt)
-        if args.algorithm == "q-learning":
-            res = q_learning(env, QLearningConfig(steps=args.steps, seed=args.seed), progress=bar)
-        elif args.algorithm == "plug-in":
-            from .learn.plug_in import PlugInConfig, plug_in
-
-            res = plug_in(env, PlugInConfig(steps=args.steps, seed=args.seed), progress=bar)
-        else:
-            res = actor_critic(
-                env, ActorCriticConfig(steps=args.steps, seed=args.seed), progress=bar
-            )
-    pol = res.policy
-    if p.is_scalar:  # the learner saw shape-(1,) spaces; report the scalar policy
-        pol = LinearGaussianPolicy(
-            float(pol.mean_gain[0, 0]), float(pol.mean_offset[0]), float(pol.covariance[0, 0])
-        )
-    sc = score_policy(p, pol)
-    sol = solve(p)
-    out = {
-        **pol.to_dict(),
-        "env_steps": res.env_steps,
-        "algorithm": res.algorithm,
-        "admissible": sc.admissible,
-        "gap_left": sc.gap_left if sc.admissible else None,  # inf is not JSON
-        "relative_regret": {str(k): v for k, v in sc.regret.items()},
-        "gain_error": sc.gain_error,
-        "offset_error": sc.offset_error,
-        "variance_ratio": sc.variance_ratio,
-        "optimal": sol.policy.to_dict(),
-    }
-    net = getattr(res, "network", None)  # SAC: the network itself, beside its fit
-    if net is not None:
-        out["network_gap_left"] = net.gap_left
-        out["network_gap_left_se"] = net.se
+    initial = None if args.initial_policy is None else _load_policy(args.initial_policy, p)
+    if initial is not None and not isinstance(initial, LinearGaussianPolicy):
+        raise UsageError("--initial-policy: must be a policy file (mean_gain, mean_offset, ...)")
+    gap_ends(p, reference=_reference(p, initial))  # the scores must exist before learning
+    res = _run_learner(p, args, initial)
+    out = _learn_report(p, res, initial)
     if args.json:
         print(json.dumps(out, indent=2))
-        return 0
+    else:
+        _print_learn(p, res, out, args.dt)
+    return 0
+
+
+def _print_learn(p: LQProblem, res: Any, out: dict[str, Any], dt: float) -> None:
+    """The human-readable form of ``exploratory learn``."""
+    sol = solve(p)
+    pol = LinearGaussianPolicy.from_dict(out)
     ev = evaluate_policy(p, pol)
-    print(f"{res.algorithm}: {res.env_steps} environment steps at dt = {args.dt:g}")
+    counts = (
+        ", ".join(f"{k} {res.count(k)}" for k in sorted({e.kind for e in res.history})) or "none"
+    )
+    print(f"{res.algorithm}: {res.env_steps} environment steps at dt = {dt:g}; events: {counts}")
     for name, q in (("learned", pol), ("optimal", sol.policy)):
         if p.is_scalar:
             print(f"{name}  {q}")
@@ -428,21 +489,57 @@ def cmd_learn(args: argparse.Namespace) -> int:
         v = sol.value(x)
         label = f"{x:g}" if p.is_scalar else ",".join(f"{t:g}" for t in x)
         print(f"{label:>12} {j:20.8g} {v:14.8g} {v - j:10.3g}")
-    print(f"gap left E[V* - J]/E[V* - J0] over X0 ~ U(-2, 2): {sc.gap_left:.4%}")
-    regret = ", ".join(f"{v:.3e} at x0 = {k:+g}" for k, v in sc.regret.items()) or (
-        "undefined (the policy is not admissible: its value is -inf)"
+    gap = out["gap_left"]
+    ref = out["gap_reference"]
+    print(
+        "gap left E[V* - J]/E[V* - J0] over X0 ~ U(-2, 2), J0 the value of "
+        f"{ref}: {'inf (not admissible)' if gap is None else f'{gap:.4%}'}"
     )
+    at = ", ".join(
+        ("inf" if v is None else f"{v:.3%}") + f" at x0 = {float(k):+g}"
+        for k, v in out["gap_at"].items()
+    )
+    print(f"gap at a state (V* - J)/(V* - J0): {at}")
+    regret = ", ".join(
+        f"{v:.3e} at x0 = {float(k):+g}" for k, v in out["relative_regret"].items()
+    ) or ("undefined (the policy is not admissible: its value is -inf)")
     print(f"relative regret (V* - J)/|V*|: {regret}")
     print(
-        f"parameter errors: |theta1 - theta1*| = {sc.gain_error:.3e}, "
-        f"|theta2 - theta2*| = {sc.offset_error:.3e}, phi/phi* = {sc.variance_ratio:.4f}"
+        f"parameter errors: |theta1 - theta1*| = {out['gain_error']:.3e}, "
+        f"|theta2 - theta2*| = {out['offset_error']:.3e}, phi/phi* = {out['variance_ratio']:.4f}"
     )
-    if net is not None:
+    for e in res.history:
+        if e.kind in ("retreat", "refused", "no-gibbs", "uncertain", "escape", "clipped"):
+            print(f"  at {e.env_steps} steps, {e.kind}: {e.message}")
+    if "network_gap_left" in out:
         print(
             "SAC's policy is a network: the figures above are for its linear-Gaussian fit. "
-            f"The network itself (Monte Carlo): gap left {net.gap_left:.2%} +- {net.se:.2%}"
+            f"The network itself (Monte Carlo): gap left {out['network_gap_left']:.2%} +- "
+            f"{out['network_gap_left_se']:.2%}"
         )
-    return 0
+
+
+def _add_learner_options(lp: argparse.ArgumentParser) -> None:
+    """One option per QLearningConfig field (but steps and seed), its help the field's
+    docstring: the config is the command line, as in CleanRL."""
+    from .learn.q_learning import config_fields
+
+    g = lp.add_argument_group("q-learning settings (QLearningConfig)")
+    for name, default, text in config_fields():
+        if name in ("steps", "seed"):
+            continue
+        kw: dict[str, Any] = {"type": type(default), "metavar": "X"}
+        if name == "increment":
+            from .learn.critic import INCREMENTS
+
+            kw = {"choices": INCREMENTS}
+        g.add_argument(
+            f"--{name.replace('_', '-')}",
+            dest=f"learner_{name}",
+            default=None,
+            help=f"{text} (default: {default})",
+            **kw,
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -489,8 +586,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--algorithm",
         default="q-learning",
         choices=ALGORITHMS,
-        help="default: q-learning, the fastest (docs/learning.md)",
+        help="default: q-learning (with --alpha < 1, the natural actor-critic; docs/learning.md)",
     )
+    lp.add_argument(
+        "--initial-policy",
+        metavar="FILE",
+        help="the first policy, a policy file (e.g. solve --json); it must be admissible, as "
+        "Kleinman's policy iteration needs. Default: N(0, init_variance)",
+    )
+    lp.add_argument(
+        "--horizon",
+        type=float,
+        default=None,
+        metavar="T",
+        help="the environment's episode length (default: 1/rho)",
+    )
+    lp.add_argument(
+        "--action-scale",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="the environment's action bound: u is clipped to [-S, S] (default: 20)",
+    )
+    _add_learner_options(lp)
     lp.add_argument("--json", action="store_true", help="print one JSON object")
     lp.set_defaults(func=cmd_learn)
     dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")

@@ -25,8 +25,14 @@ Spaces and their bounds:
   leaves it (a diverging policy), the episode is *truncated* at that step,
   ``info["out_of_bounds"]`` is True, and the observation returned is the state clipped to the
   box, so that it stays in the declared space.
-* Episodes last ``horizon`` (default 10) time units, i.e. round(horizon/dt) steps, and end by
-  truncation, never by termination. X0 ~ Uniform(x0_low, x0_high)^n, by default (-2, 2).
+* Episodes last ``horizon`` time units, i.e. round(horizon/dt) steps (at least one), and end by
+  truncation, never by termination. X0 ~ Uniform(x0_low, x0_high)^n, by default (-2, 2). The
+  default horizon is 1/rho, the discount's time scale: under an admissible policy the second
+  moments grow at a rate below rho, so by at most a factor e over an episode, and states stay
+  in the box. Longer episodes let an admissible but growing policy (rate in (0, rho)) carry
+  the state far out of the region the scores use (U(-2, 2)), where the increments' noise is
+  largest; on the problem family, 10-unit episodes (the earlier default) left the learners
+  1.5 to 2 times more runs above 1 % of the gap (docs/learning.md).
 
 Seeding follows the Gymnasium contract: ``reset(seed=...)`` reseeds ``self.np_random``.
 """
@@ -61,6 +67,7 @@ def _problem(problem: LQProblem | dict | None) -> LQProblem:
 
 
 def _check(dt: float, horizon: float, action_scale: float, obs_bound: float, lo: float, hi: float):
+    """Raise a :class:`ParameterError` naming the first bad setting."""
     for name, v in (
         ("dt", dt),
         ("horizon", horizon),
@@ -76,12 +83,14 @@ def _check(dt: float, horizon: float, action_scale: float, obs_bound: float, lo:
 def _configure(env, problem, dt, horizon, x0_low, x0_high, action_scale, obs_bound) -> LQProblem:
     """The attributes both environments share; returns the validated problem."""
     p = _problem(problem)
+    horizon = 1.0 / p.rho if horizon is None else horizon
     _check(dt, horizon, action_scale, obs_bound, x0_low, x0_high)
     env._problem = p
     env._dyn = _Dynamics(p, dt, action_scale, obs_bound)
     env.lam, env.rho, env.dt = p.lam, p.rho, float(dt)
     env.action_scale = float(action_scale)
-    env.max_steps = int(round(horizon / dt))
+    env.max_steps = max(1, int(round(horizon / dt)))
+    env.horizon = float(horizon)
     env._lo, env._hi, env._bound = float(x0_low), float(x0_high), float(obs_bound)
     return p
 
@@ -124,7 +133,7 @@ class LQEnv(gym.Env):
         self,
         problem: LQProblem | dict | None = None,
         dt: float = 0.01,
-        horizon: float = 10.0,
+        horizon: float | None = None,
         x0_low: float = -2.0,
         x0_high: float = 2.0,
         action_scale: float = 20.0,
@@ -171,7 +180,7 @@ class LQVectorEnv(VectorEnv):
         num_envs: int = 8,
         problem: LQProblem | dict | None = None,
         dt: float = 0.01,
-        horizon: float = 10.0,
+        horizon: float | None = None,
         x0_low: float = -2.0,
         x0_high: float = 2.0,
         action_scale: float = 20.0,

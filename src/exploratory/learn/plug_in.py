@@ -6,11 +6,12 @@ environment, budget and knowledge (lam, rho, dt).
 1. **Reward.** The environment returns r(x, u) dt, which has no noise. Regressing r on the
    quadratic monomials of z = (x, u) recovers M, R, N, P and Q exactly, given enough distinct
    samples.
-2. **Drift.** Regress dX/dt on (1, x, u) by least squares, which gives A and B. This is the
-   noisy part: its error is about sigma/sqrt(total time).
+2. **Drift.** Regress dX/dt on (1, x, u) by weighted least squares (:mod:`.dynamics`), which
+   gives A and B. This is the noisy part: its error is about sigma/sqrt(total time).
 3. **Noise.** The LQ solution depends on C_j, D_j only through the tensor
    W[(a,i),(b,l)] = sum_j G_j[a,i] G_j[b,l], with G_j = [C_j D_j]. The quadratic variation
-   dX dX'/dt, regressed on the quadratic monomials of z, estimates W directly.
+   of the drift residuals, regressed on the quadratic monomials of z (:mod:`.dynamics`),
+   estimates W directly.
    Eigendecomposing the PSD part of W, W = sum_j w_j g_j g_j', gives factors G_j = sqrt(w_j) g_j
    that reproduce it, and hence the same Riccati equation.
 4. Solve the estimated problem in closed form (Theorem 4, or the Riccati solver).
@@ -26,13 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ExploratoryError
+from ..errors import ExploratoryError, NotSolvableError
 from ..lq import solve
 from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
-from .critic import Transitions, _quad_features, drift_fit, noise_tensor_fit
+from .collect import collect, explore, start
+from .dynamics import fit_dynamics
 from .env import LQVectorEnv
-from .rollout import LearnResult, Progress, Rollout, collect, explore
+from .result import Event, LearnResult, Progress
+from .transitions import Transitions, quadratic_monomials
 
 __all__ = ["PlugInConfig", "plug_in", "estimate_problem"]
 
@@ -59,7 +62,7 @@ def estimate_problem(data: Transitions, dt: float, rho: float, lam: float) -> LQ
     n, m = data.x.shape[1], data.u.shape[1]
     k = n + m
     z = np.concatenate([data.x, data.u], axis=1)
-    F2 = _quad_features(z)
+    F2 = quadratic_monomials(z)
     iu, ju = np.triu_indices(k)
     # 1. reward: r = -(1/2 z'Hz + g'z + c), H = [[M, R], [R', N]]
     coef, *_ = np.linalg.lstsq(F2, data.rdt / dt, rcond=None)
@@ -68,11 +71,10 @@ def estimate_problem(data: Transitions, dt: float, rho: float, lam: float) -> LQ
         H[i, j] = H[j, i] = -coef[1 + k + r] if i != j else -2 * coef[1 + k + r]
     g = -coef[1 : 1 + k]
     M, R, N = H[:n, :n], H[:n, n:], H[n:, n:]
-    # 2. drift
-    A, B = drift_fit(data, dt)
-    # 3. noise tensor from the quadratic variation
-    Wt = noise_tensor_fit(data, dt)
-    W = Wt.transpose(0, 2, 1, 3).reshape(n * k, n * k)  # [(a,i),(b,l)]
+    # 2. drift, 3. noise tensor from the quadratic variation
+    fit = fit_dynamics(data, dt)
+    A, B = fit.A, fit.B
+    W = fit.Q.transpose(0, 2, 1, 3).reshape(n * k, n * k)  # [(a,i),(b,l)]
     W = 0.5 * (W + W.T)
     vals, vecs = np.linalg.eigh(W)
     keep = vals > 1e-10 * max(1.0, vals.max())
@@ -102,26 +104,28 @@ def plug_in(
     """Estimate the model from the environment, then solve it (module docstring)."""
     cfg = config or PlugInConfig()
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
-    env_seed, act_seed = np.random.SeedSequence(cfg.seed).spawn(2)
-    obs, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
-    ro = Rollout(env, obs, np.random.default_rng(act_seed))
+    ro = start(env, cfg.seed)
     pol = LinearGaussianPolicy(np.zeros((m, n)), np.zeros(m), cfg.explore_variance * np.eye(m))
     data = Transitions.empty(n, m)
-    history = []
+    events: list[Event] = []
+    solved = False
     per = cfg.steps // cfg.rounds
     for k in range(cfg.rounds):
-        collect(
-            ro,
-            explore(pol, cfg.explore_variance),
-            per if k < cfg.rounds - 1 else cfg.steps - ro.steps,
-            data,
-        )
+        budget = per if k < cfg.rounds - 1 else cfg.steps - ro.steps
+        collect(ro, explore(pol, cfg.explore_variance), budget, data)
         est = estimate_problem(data, env.dt, env.rho, env.lam)
         try:
-            pol = solve(est).policy
-        except ExploratoryError:
-            pass  # the estimate is not solvable yet: keep the current policy
-        history.append((ro.steps, pol))
+            pol, solved = solve(est).policy, True
+            events.append(Event(ro.steps, "estimate", "the estimated problem's optimum", pol))
+        except ExploratoryError as e:  # not solvable yet: keep the current policy, and say so
+            events.append(Event(ro.steps, "refused", f"the estimate is not solvable: {e}", pol))
         if progress:
             progress(ro.steps, cfg.steps)
-    return LearnResult(pol, ro.steps, tuple(history), "plug-in")
+    if not solved:
+        raise NotSolvableError(
+            "estimated problem",
+            f"no estimate of the model from {ro.steps} environment steps was solvable (the last: "
+            f"{events[-1].message}). Give more steps",
+            "Theorem 4",
+        )
+    return LearnResult(pol, ro.steps, tuple(events), "plug-in")

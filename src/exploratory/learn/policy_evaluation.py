@@ -31,9 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..policy import LinearGaussianPolicy
-from .critic import StabilityCheck, Transitions, fit_value
+from .collect import collect, start
+from .critic import Increment, fit_value
+from .dynamics import fit_dynamics
 from .env import LQVectorEnv
-from .rollout import Rollout, collect
+from .transitions import Transitions
 
 __all__ = ["PolicyEvaluationResult", "evaluate_policy_td"]
 
@@ -57,26 +59,26 @@ def evaluate_policy_td(
     policy: LinearGaussianPolicy,
     steps: int = 20_000,
     seed: int = 0,
-    ito: bool = True,
+    increment: Increment = "control-variate",
 ) -> PolicyEvaluationResult:
     """Estimate the value of ``policy`` from ``steps`` environment steps.
 
-    ``ito=True`` (default) estimates the continuous-time value, consistent at any dt on the
-    environment's Euler chain; ``ito=False`` the value of the Euler chain itself, which differs
-    by O(dt) (module docstring).
+    ``increment="control-variate"`` (default) and ``"ito"`` estimate the continuous-time value,
+    consistent at any dt on the environment's Euler chain; ``"discrete"`` the value of the
+    Euler chain itself, which differs by O(dt) (module docstring, and
+    :mod:`exploratory.learn.critic`).
 
     Raises:
         NotAdmissibleError: if the policy's second-moment growth rate, estimated from the same
-            data (:class:`.critic.StabilityCheck`), is at least rho: its value is then -inf.
+            data (:mod:`.dynamics`), is at least rho: its value is then -inf.
     """
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
-    env_seed, act_seed = np.random.SeedSequence(seed).spawn(2)
-    obs, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
-    ro = Rollout(env, obs, np.random.default_rng(act_seed))
+    ro = start(env, seed)
     data = Transitions.empty(n, m)
-    escaped = collect(ro, policy, steps, data)
-    StabilityCheck.fit(data, env.dt).require_admissible(
-        policy, env.rho, f"no finite value to estimate ({escaped} steps left the box)"
+    seen = collect(ro, policy, steps, data)
+    fit = fit_dynamics(data, env.dt)
+    fit.require_admissible(
+        policy, env.rho, f"no finite value to estimate ({seen.escaped} steps left the box)"
     )
-    k0, k1, K2 = fit_value(data, policy, env.lam, env.rho, env.dt, ito=ito)
+    k0, k1, K2 = fit_value(data, policy, env.lam, env.rho, env.dt, fit, increment)
     return PolicyEvaluationResult(k0, k1, K2, ro.steps)

@@ -28,7 +28,7 @@ import numpy as np
 from ..policy import LinearGaussianPolicy, as_generator
 from ..problem import LQProblem
 from .env import LQEnv
-from .rollout import LearnResult, Progress
+from .result import LearnResult, Progress
 from .scoring import gap_ends, mean_value
 
 __all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap", "SACResult"]
@@ -54,7 +54,7 @@ def linear_gaussian_fit(
 
 @dataclass(frozen=True)
 class SACResult(LearnResult):
-    """:class:`.rollout.LearnResult` for SAC: ``policy`` is the linear-Gaussian fit, ``model``
+    """:class:`.result.LearnResult` for SAC: ``policy`` is the linear-Gaussian fit, ``model``
     SB3's trained model, and ``network`` the Monte Carlo gap of the network itself
     (:func:`sac_policy_gap`), if it was asked for."""
 

@@ -1,10 +1,13 @@
 """Scoring learned policies exactly, from the moment equations (no Monte Carlo noise).
 
 * gap left = E[V*(X0) - J(X0)] / E[V*(X0) - J0(X0)], a ratio of means over X0 ~ U(lo, hi)^n,
-  with J0 the value of the trivial policy N(0, Sigma*);
-* the gap at a state x0, (V*(x0) - J(x0)) / (V*(x0) - J0(x0)): the regret over the trivial
-  policy's regret there (well conditioned where V*(x0) is near 0, unlike the relative regret);
-* relative regret (V*(x) - J(x)) / |V*(x)| at given states;
+  with J0 the value of the reference policy: the trivial policy N(0, Sigma*) by default, or
+  any admissible linear-Gaussian policy (the learner's initial policy, when N(0, Sigma*) is
+  not admissible);
+* the gap at a state x0, (V*(x0) - J(x0)) / (V*(x0) - J0(x0)): the regret there over the
+  reference's regret there (well conditioned where V*(x0) is near 0, unlike the relative
+  regret);
+* the relative regret (V*(x0) - J(x0)) / |V*(x0)| at given states;
 * parameter errors: the mean gain and offset, and the covariance relative to Sigma*.
 
 A quadratic f(x) = 1/2 x'K2x + k1'x + k0 has E f(X0) = 1/2 tr(K2) s2 + k1'1 m1 + k0 under the
@@ -14,29 +17,45 @@ off-diagonal terms use m1^2.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ParameterError
-from ..evaluate import evaluate_policy
+from ..evaluate import PolicyEvaluation, evaluate_policy
 from ..lq import solve
 from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
 
-__all__ = ["Score", "score_policy", "GapEnds", "gap_ends", "mean_value", "pointwise_gap"]
+__all__ = ["Score", "score_policy", "GapEnds", "gap_ends", "mean_value", "trivial_policy"]
+
+_REF = "conditions (iv)-(v) of Section 4"
 
 
 @dataclass(frozen=True)
 class Score:
-    """The score of a policy. ``gap_left`` is inf for an inadmissible policy."""
+    """The exact score of a policy. ``gap_left`` and the ``gap_at`` values are inf for an
+    inadmissible policy, and ``regret`` is then empty.
+
+    Attributes:
+        gap_left: E[V* - J] / E[V* - J0] over X0 ~ U(lo, hi)^n.
+        gap_at: the gap at each scored state, (V*(x) - J(x)) / (V*(x) - J0(x)).
+        regret: the relative regret (V*(x) - J(x)) / |V*(x)| at each scored state.
+        gain_error, offset_error: the largest absolute errors of the mean gain and offset.
+        variance_ratio: the largest eigenvalue of Sigma*^{-1} Sigma.
+        admissible: whether the policy is admissible (its value finite).
+        reference: what J0 is the value of.
+    """
 
     gap_left: float
+    gap_at: dict[float, float]
     regret: dict[float, float]
     gain_error: float
     offset_error: float
     variance_ratio: float
     admissible: bool
+    reference: str
 
 
 def _mean_uniform(problem: LQProblem, K2, k1, k0, lo: float, hi: float) -> float:
@@ -52,11 +71,20 @@ def _mean_uniform(problem: LQProblem, K2, k1, k0, lo: float, hi: float) -> float
 
 @dataclass(frozen=True)
 class GapEnds:
-    """The two ends of the gap left: E V*(X0), the optimum, and E J0(X0), the trivial policy
-    N(0, Sigma*) (-inf if J0 is not finite), X0 ~ U(lo, hi)^n."""
+    """The two ends of the gap left, X0 ~ U(lo, hi)^n: E V*(X0), the optimum, and E J0(X0),
+    the reference policy's.
+
+    Attributes:
+        optimal: E V*(X0).
+        trivial: E J0(X0).
+        reference: what J0 is the value of.
+        evaluation: the exact evaluation of the reference policy.
+    """
 
     optimal: float
     trivial: float
+    reference: str
+    evaluation: PolicyEvaluation
 
 
 def trivial_policy(star: LinearGaussianPolicy) -> LinearGaussianPolicy:
@@ -66,34 +94,48 @@ def trivial_policy(star: LinearGaussianPolicy) -> LinearGaussianPolicy:
     )
 
 
-def gap_ends(problem: LQProblem, x0_low: float = -2.0, x0_high: float = 2.0) -> GapEnds:
-    """E V*(X0) and E J0(X0) (see :class:`GapEnds`), exact.
+def gap_ends(
+    problem: LQProblem,
+    x0_low: float = -2.0,
+    x0_high: float = 2.0,
+    reference: LinearGaussianPolicy | None = None,
+) -> GapEnds:
+    """E V*(X0) and E J0(X0) (see :class:`GapEnds`), exact; J0 is the value of ``reference``
+    (default: the trivial policy N(0, Sigma*)).
 
     Raises:
-        ParameterError: if J0 is not finite (the trivial policy is not admissible) or if
+        ParameterError: if J0 is not finite (the reference policy is not admissible) or if
             E V* = E J0 (the gap left would be 0/0).
     """
     opt = solve(problem)
-    ev0 = evaluate_policy(problem, trivial_policy(opt.policy))
+    ref = trivial_policy(opt.policy) if reference is None else reference
+    name = "the trivial policy N(0, Sigma*)" if reference is None else "the reference policy"
+    ev0 = evaluate_policy(problem, ref)
     if not ev0.admissible:
+        hint = (
+            " (for a scalar problem 2A + C^2 < rho); give a stabilising initial policy (the "
+            "reference argument; `exploratory learn --initial-policy FILE`), and the gap is "
+            "measured from it"
+            if reference is None
+            else ""
+        )
         raise ParameterError(
-            "A, C",
-            "the gap left needs the trivial policy N(0, Sigma*) to be admissible (for a scalar "
-            f"problem 2A + C^2 < rho); its second moments grow at rate {ev0.growth_rate:.6g} "
-            f">= rho = {problem.rho:g}",
-            "the scoring of issue 4; conditions (iv)-(v) of Section 4",
+            "A, C" if reference is None else "initial policy",
+            f"the gap left needs {name} to be admissible{hint}; its second moments grow at rate "
+            f"{ev0.growth_rate:.6g} >= rho = {problem.rho:g}",
+            _REF,
         )
     vstar = _mean_uniform(problem, opt.k2, opt.k1, opt.k0, x0_low, x0_high)
     j0 = _mean_uniform(problem, ev0.k2, ev0.k1, ev0.k0, x0_low, x0_high)
     if not vstar - j0 > 1e-12 * max(1.0, abs(vstar)):
         raise ParameterError(
             "B, D, R, Q",
-            "the gap left is undefined: the trivial policy N(0, Sigma*) is already optimal "
-            f"(E V* - E J0 = {vstar - j0:.3g}); the mean of the control does not matter, as "
-            "when B = D = 0 and R = Q = 0",
-            "the scoring of issue 4",
+            f"the gap left is undefined: {name} is already optimal (E V* - E J0 = "
+            f"{vstar - j0:.3g}); for the trivial policy, the mean of the control does not "
+            "matter, as when B = D = 0 and R = Q = 0",
+            "Theorem 4",
         )
-    return GapEnds(vstar, j0)
+    return GapEnds(vstar, j0, name, ev0)
 
 
 def mean_value(
@@ -112,42 +154,27 @@ def score_policy(
     *,
     x0_low: float = -2.0,
     x0_high: float = 2.0,
-    states=(-1.0, 1.0),
+    states: Sequence[float] = (-1.0, 1.0),
+    reference: LinearGaussianPolicy | None = None,
 ) -> Score:
-    """Exact scores of ``policy`` on ``problem`` (see the module docstring)."""
+    """Exact scores of ``policy`` on ``problem`` (see the module docstring). A state s stands
+    for x0 = s in a scalar problem and x0 = (s, ..., s) in a matrix one."""
     opt = solve(problem)
     star = opt.policy
-    ends = gap_ends(problem, x0_low, x0_high)
-    vstar, j0 = ends.optimal, ends.trivial
+    ends = gap_ends(problem, x0_low, x0_high, reference)
     ev = evaluate_policy(problem, policy)
     gain_err = float(np.max(np.abs(policy.mean_gain - star.mean_gain)))
     off_err = float(np.max(np.abs(policy.mean_offset - star.mean_offset)))
     vr = float(np.max(np.linalg.eigvals(np.linalg.solve(star.covariance, policy.covariance)).real))
     if not ev.admissible:
-        return Score(np.inf, {}, gain_err, off_err, vr, False)
+        inf = dict.fromkeys(states, np.inf)
+        return Score(np.inf, inf, {}, gain_err, off_err, vr, False, ends.reference)
     j = _mean_uniform(problem, ev.k2, ev.k1, ev.k0, x0_low, x0_high)
-    gap = (vstar - j) / (vstar - j0)
-    regret = {}
+    gap = (ends.optimal - j) / (ends.optimal - ends.trivial)
+    regret, gap_at = {}, {}
     for s in states:
         x = s if problem.is_scalar else np.full(problem.n, s)
-        v = float(opt.value(x))
-        regret[s] = (v - float(ev.value(x))) / abs(v)
-    return Score(float(gap), regret, gain_err, off_err, vr, True)
-
-
-def pointwise_gap(problem: LQProblem, policy: LinearGaussianPolicy, x0) -> float:
-    """(V*(x0) - J(x0)) / (V*(x0) - J0(x0)), exact: the regret at ``x0`` over the regret of the
-    trivial policy N(0, Sigma*) there (inf for an inadmissible policy).
-
-    Raises:
-        ParameterError: as :func:`gap_ends`, if J0 is not finite.
-    """
-    gap_ends(problem)
-    opt = solve(problem)
-    x = x0 if problem.is_scalar else np.broadcast_to(np.asarray(x0, float), (problem.n,))
-    ev = evaluate_policy(problem, policy)
-    if not ev.admissible:
-        return np.inf
-    v = float(opt.value(x))
-    j0 = float(evaluate_policy(problem, trivial_policy(opt.policy)).value(x))
-    return (v - float(ev.value(x))) / (v - j0)
+        v, jx = float(opt.value(x)), float(ev.value(x))
+        regret[s] = (v - jx) / abs(v)
+        gap_at[s] = (v - jx) / (v - float(ends.evaluation.value(x)))
+    return Score(float(gap), gap_at, regret, gain_err, off_err, vr, True, ends.reference)

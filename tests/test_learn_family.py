@@ -1,0 +1,198 @@
+"""The failure mechanisms the problem family exposed, one test each (train-split problems only).
+
+Each of these failed before the learners were rebuilt: the episodes carried admissible policies
+out of the observation box, the growth-rate estimate was off by many times its error (false
+refusals), more data made runs worse, and a run could return its start policy untouched.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+
+from exploratory import (  # noqa: E402
+    LinearGaussianPolicy,
+    LQProblem,
+    NotAdmissibleError,
+    ParameterError,
+    evaluate_policy,
+    solve,
+)
+from exploratory.family import scalar_problem  # noqa: E402
+from exploratory.learn import q_learning as ql  # noqa: E402
+from exploratory.learn.collect import collect, explore, start  # noqa: E402
+from exploratory.learn.critic import fit_critic  # noqa: E402
+from exploratory.learn.dynamics import fit_dynamics  # noqa: E402
+from exploratory.learn.env import LQVectorEnv  # noqa: E402
+from exploratory.learn.q_learning import QLearningConfig, q_learning  # noqa: E402
+from exploratory.learn.scoring import score_policy  # noqa: E402
+from exploratory.learn.transitions import Transitions  # noqa: E402
+
+ZERO = LinearGaussianPolicy(np.zeros((1, 1)), np.zeros(1), np.eye(1))
+
+
+def _data(p: LQProblem, pol: LinearGaussianPolicy, steps: int, seed: int) -> Transitions:
+    ro = start(LQVectorEnv(10, p, dt=0.01), seed)
+    data = Transitions.empty(p.n, p.m)
+    collect(ro, pol, steps, data)
+    return data
+
+
+def test_default_episodes_keep_an_admissible_growing_policy_in_the_box():
+    """Problem 9: the optimum is admissible (growth rate 1.53 < rho = 2.66) but its second
+    moments grow. Over 10-unit episodes they grow by e^15 and leave the +-100 box; over the
+    default 1/rho they grow by at most e, and 20k steps never leave it."""
+    p = scalar_problem(9)
+    star = solve(p).policy
+    g = evaluate_policy(p, star).growth_rate
+    assert 1.0 < g < p.rho
+    env = LQVectorEnv(10, p)
+    assert env.horizon == pytest.approx(1 / p.rho)
+    ro, data = start(env, 0), Transitions.empty(1, 1)
+    assert collect(ro, star, 20_000, data).escaped == 0
+    long = start(LQVectorEnv(10, p, horizon=10.0), 0)
+    assert collect(long, star, 20_000, Transitions.empty(1, 1)).escaped > 0
+
+
+@pytest.mark.parametrize("problem", [0, 1, 41])
+def test_growth_estimate_is_within_its_standard_error(problem):
+    """The growth rate of N(0, 1), estimated from 2000 steps, against the exact one over 10
+    seeds: every error within 3.5 standard errors. These problems have multiplicative noise
+    (|C| > 0.8) and a small |D|, where the noise vanishes along a line of (x, u); unweighted fits,
+    or weights that let that line take over, were off by up to 25 standard errors."""
+    p = scalar_problem(problem)
+    g = evaluate_policy(p, ZERO).growth_rate
+    z = []
+    for seed in range(10):
+        fit = fit_dynamics(_data(p, explore(ZERO, 1.0), 2000, seed), 0.01)
+        z.append((fit.growth(ZERO) - g) / fit.growth_se(ZERO))
+    assert np.max(np.abs(z)) < 3.5
+
+
+def test_noise_model_is_positive_semidefinite():
+    """The fitted sigma sigma'(x, u) is a PSD quadratic form, so that no transition gets a
+    negative or vanishing variance (which had sent the weighted fits astray)."""
+    fit = fit_dynamics(_data(scalar_problem(41), explore(ZERO, 1.0), 2000, 4), 0.01)
+    M = fit.W.reshape(fit.W.shape[0] * fit.W.shape[1], -1)
+    assert np.min(np.linalg.eigvalsh(M)) >= -1e-12
+    assert np.all(fit.noise > 0)
+
+
+@pytest.mark.parametrize("problem", [41, 51])
+def test_admissible_near_critical_start_is_not_refused(problem):
+    """Problems 41 and 51: the start policy is admissible but only just (2A + C^2 is within
+    0.16 of rho). The learner must not refuse it: no run raises."""
+    p = scalar_problem(problem)
+    assert evaluate_policy(p, ZERO).growth_rate < p.rho
+    for seed in range(3):
+        q_learning(LQVectorEnv(10, p, dt=0.01), QLearningConfig(steps=10_000, seed=seed))
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_more_data_is_not_worse(seed):
+    """Problem 0, where 50k steps used to leave 92 % and 102 % of the gap after 0.1 % at 10k:
+    50k steps now leave at most 0.2 %, and no more than 10k steps plus 0.1 point."""
+    p = scalar_problem(0)
+    gaps = [
+        score_policy(p, q_learning(LQVectorEnv(10, p), QLearningConfig(steps=s, seed=seed)).policy)
+        for s in (10_000, 50_000)
+    ]
+    assert gaps[1].gap_left < 2e-3 and gaps[1].gap_left < gaps[0].gap_left + 1e-3
+    assert max(gaps[1].gap_at.values()) < 2e-3
+
+
+def test_control_variate_critic_is_several_times_more_precise():
+    """Problem 31, 20k steps from N(0, 1), 8 seeds: the improved gain from the control-variate
+    critic is at least 3 times closer (RMSE) to the exact policy-improvement step than from the
+    model-free Ito critic (docs/learning.md measures 2 to 10 times)."""
+    p = scalar_problem(31)
+    ev = evaluate_policy(p, ZERO)
+    A, B, C, D, M, R, N, P, Q = (getattr(p, k).item() for k in "ABCDMRNPQ")
+    exact = (ev.k2 * (B + C * D) - R) / (N - ev.k2 * D * D)  # the Gibbs gain of J^pi's q
+    err = {"control-variate": [], "ito": []}
+    for seed in range(8):
+        data = _data(p, explore(ZERO, 1.0), 20_000, seed)
+        fit = fit_dynamics(data, 0.01)
+        for inc in err:
+            K, _, _ = fit_critic(data, ZERO, p.lam, p.rho, 0.01, fit, inc).greedy(p.lam)
+            err[inc].append(K.item() - exact)
+    rmse = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in err.items()}
+    assert rmse["ito"] > 3 * rmse["control-variate"]
+
+
+def test_a_run_that_takes_no_step_raises(monkeypatch):
+    """If every step is refused the learner ends where it started: it must say so (exit 2 from
+    the command line), not return the start policy as if it had learned it."""
+    monkeypatch.setattr(ql, "natural_step", lambda pol, *a, **k: (pol, 0.0, "trust region"))
+    with pytest.raises(ParameterError, match="ended where it started.*trust region"):
+        q_learning(LQVectorEnv(10, scalar_problem(6)), QLearningConfig(steps=5000))
+
+
+class _StubFit:
+    """A dynamics fit whose growth estimates are given per policy."""
+
+    def __init__(self, rates: dict[int, float], se: float = 0.1):
+        self.rates, self.se = rates, se
+
+    def growth(self, pol):
+        return self.rates[id(pol)]
+
+    def growth_se(self, pol):
+        return self.se
+
+
+def _policies(k: int) -> list[LinearGaussianPolicy]:
+    return [
+        LinearGaussianPolicy(np.full((1, 1), float(i)), np.zeros(1), np.eye(1)) for i in range(k)
+    ]
+
+
+def test_retreat_goes_only_to_a_policy_estimated_admissible():
+    a, b, c = _policies(3)
+    events: list = []
+    fit = _StubFit({id(a): 0.5, id(b): 2.0, id(c): 3.0})
+    assert ql._safeguard(fit, c, [a, b, c], 1.0, 100, events) is a
+    assert events[-1].kind == "retreat"
+    fit = _StubFit({id(a): 1.5, id(b): 2.0, id(c): 3.0})  # nothing estimated admissible
+    assert ql._safeguard(fit, c, [a, b, c], 1.0, 100, events) is c
+    assert len(events) == 1
+
+
+def test_returned_policy_admissibility_uncertain_or_refused():
+    from exploratory.learn.result import LearnResult
+
+    first, pol = _policies(2)
+    res = LearnResult(pol, 1000, (), "q-learning")
+    out = ql._returned(pol, first, _StubFit({id(pol): 1.1}), 1.0, res)  # within 2 s.e.
+    assert out.history[-1].kind == "uncertain" and out.policy is pol
+    with pytest.raises(NotAdmissibleError, match=r"1\.5 \+- 0\.1.*more than two standard errors"):
+        ql._returned(pol, first, _StubFit({id(pol): 1.5}), 1.0, res)
+
+
+def test_inadmissible_start_is_refused_with_the_fix_and_an_initial_policy_learns():
+    """A = 5: the start N(0, 1) has a value of -inf (2A + C^2 > rho). The learner refuses it,
+    naming --initial-policy; from a stabilising initial policy it learns the optimum, leaving
+    under 2 % of the initial policy's gap at 20k steps. The optimal gain is -8.5, so the
+    actions must be allowed beyond the default bound of 20 (action_scale)."""
+    p = LQProblem(A=5.0, B=1.0, C=0.2, D=0.3, M=1.0, R=0.1, N=1.0, P=0.2, Q=-0.1, rho=1.0, lam=0.1)
+    with pytest.raises(NotAdmissibleError, match="initial_policy.*--initial-policy"):
+        q_learning(LQVectorEnv(10, p), QLearningConfig(steps=10_000))
+    init = LinearGaussianPolicy(np.full((1, 1), -8.0), np.zeros(1), np.eye(1))
+    assert evaluate_policy(p, init).admissible
+    for seed in range(3):
+        env = LQVectorEnv(10, p, action_scale=200.0)
+        res = q_learning(env, QLearningConfig(seed=seed), initial_policy=init)
+        assert score_policy(p, res.policy, reference=init).gap_left < 0.02
+
+
+def test_history_records_every_update_and_is_json():
+    res = q_learning(LQVectorEnv(10, scalar_problem(6)), QLearningConfig(steps=10_000, seed=0))
+    kinds = [e.kind for e in res.history]
+    assert kinds.count("update") >= 1 and res.count("update") == kinds.count("update")
+    steps = [e.env_steps for e in res.history]
+    assert steps == sorted(steps) and steps[-1] <= res.env_steps
+    json.dumps([e.to_dict() for e in res.history])
