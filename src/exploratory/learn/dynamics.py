@@ -77,7 +77,7 @@ class DynamicsFit:
         m = pol.m
         cov = np.zeros((self.W.shape[1],) * 2)
         cov[-m:, -m:] = pol.covariance
-        mean_part = np.einsum("ki,aibl,kl->kab", w, self.W, w)
+        mean_part = _quadratic_form(w, self.W)
         return mean_part + np.einsum("il,aibl->ab", cov, self.W)[None]
 
     def growth(self, pol: LinearGaussianPolicy, A=None, B=None) -> float:
@@ -127,8 +127,11 @@ def _drift_gls(F: np.ndarray, y: np.ndarray, W: np.ndarray) -> tuple[np.ndarray,
     covariance of their row-major vec."""
     k, p = F.shape
     n = y.shape[1]
-    normal = np.einsum("ki,kj,kab->aibj", F, F, W).reshape(n * p, n * p)
-    rhs = np.einsum("ki,kab,kb->ai", F, W, y).reshape(n * p)
+    FF = (F[:, :, None] * F[:, None, :]).reshape(k, p * p)
+    normal = (FF.T @ W.reshape(k, n * n)).reshape(p, p, n, n).transpose(2, 0, 3, 1)
+    normal = normal.reshape(n * p, n * p)
+    Wy = np.einsum("kab,kb->ka", W, y)
+    rhs = (Wy.T @ F).reshape(n * p)
     scale = np.max(np.abs(np.diag(normal))) or 1.0
     cov = np.linalg.inv(normal + 1e-12 * scale * np.eye(n * p))
     return (cov @ rhs).reshape(n, p), cov
@@ -158,6 +161,23 @@ def _psd(W: np.ndarray) -> np.ndarray:
     return ((vecs * np.maximum(vals, 0.0)) @ vecs.T).reshape(n, p, n, p)
 
 
+def _quadratic_form(w: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """S_ab = w_k'W[a, :, b, :]w_k at each row w_k of w (k, p): (k, n, n)."""
+    n, p = W.shape[:2]
+    W2 = W.transpose(0, 2, 1, 3).reshape(n * n, p, p)
+    S = np.sum((w @ W2) * w[None], axis=2)  # (n n, k)
+    return S.T.reshape(len(w), n, n)
+
+
+def _lstsq(F: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Least squares by column-scaled normal equations (the columns are monomials whose sizes
+    differ by orders of magnitude), with a relative ridge of 1e-12."""
+    scale = np.sqrt(np.sum(F * F, axis=0)) + 1e-300
+    G = F / scale
+    normal = G.T @ G
+    return np.linalg.solve(normal + 1e-12 * np.eye(len(normal)), G.T @ t) / scale
+
+
 def _noise_fit(F2, w1, e, dt, S) -> tuple[np.ndarray, np.ndarray]:
     """Weighted least squares of e_a e_b / dt on the monomials F2, weights 1/Var(e_a e_b / dt),
     made positive semi-definite: the tensor W and S(z) at each transition."""
@@ -169,16 +189,15 @@ def _noise_fit(F2, w1, e, dt, S) -> tuple[np.ndarray, np.ndarray]:
             t = e[:, a] * e[:, b] / dt
             w = 1.0 / (S[:, a, a] * S[:, b, b] + S[:, a, b] ** 2)
             sw = np.sqrt(w)
-            c = np.linalg.lstsq(F2 * sw[:, None], t * sw, rcond=None)[0]
+            c = _lstsq(F2 * sw[:, None], t * sw)
             coef[:, a, b] = coef[:, b, a] = c
     W = _psd(_to_tensor(coef, kz))
-    return W, np.einsum("ki,aibl,kl->kab", w1, W, w1)
+    return W, _quadratic_form(w1, W)
 
 
 def _floored(S: np.ndarray, level: float) -> np.ndarray:
-    """S with its eigenvalues raised to at least ``level``."""
-    vals, V = np.linalg.eigh(S)
-    return np.einsum("kij,kj,klj->kil", V, np.maximum(vals, level), V)
+    """S + level I: every eigenvalue at least ``level`` (S is positive semi-definite)."""
+    return S + level * np.eye(S.shape[1])
 
 
 def fit_dynamics(data: Transitions, dt: float, floor: float = 1e-3) -> DynamicsFit:
