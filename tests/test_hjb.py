@@ -1,4 +1,4 @@
-"""The numerical HJB solver (issue 5): order of convergence on a manufactured solution, LQ
+"""The numerical HJB solver: order of convergence on a manufactured solution, LQ
 against the closed form, the quadrature Hamiltonian producing the Gaussian by itself, a
 non-Gaussian Gibbs policy, bounded controls, and Monte Carlo confirmation of the value."""
 
@@ -190,13 +190,104 @@ def test_errors_named():
         solve_hjb(NONLINEAR, domain=(-6, 6), points=801, max_iter=2)
 
 
-def test_boundary_rows_are_exact_on_quadratics():
-    """The HJB equation holds at the end nodes with one-sided second-order stencils, exact on
-    quadratics: on an LQ problem the error over the *whole* domain, boundary nodes included,
-    is at round-off, even on a small domain."""
+@pytest.mark.parametrize("boundary", ["quadratic", "equation"])
+def test_boundary_rows_are_exact_on_quadratics(boundary):
+    """Both end conditions are exact on quadratics (the quadratic far field by construction,
+    the equation at the end nodes by its one-sided second-order stencils): on an LQ problem with
+    moderate noise the error over the *whole* domain, boundary nodes included, is at round-off,
+    even on a small domain."""
     p = LQProblem(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2)
     V = solve(p).value
     for dom in ((-8, 8), (-2, 3)):
-        sol = solve_hjb(p, domain=dom, points=1601)
+        sol = solve_hjb(p, domain=dom, points=1601, boundary=boundary)
         assert sol.max_peclet <= 1.0
         assert np.max(np.abs(sol.value - V(sol.x))) < 1e-9 * max(1, np.max(np.abs(V(sol.x))))
+
+
+# -- the problem family (train split): the mechanisms that failed before ------------------------
+def _inner(sol):
+    lo, hi = sol.x[0], sol.x[-1]
+    return np.abs(sol.x - 0.5 * (lo + hi)) <= 0.25 * (hi - lo)
+
+
+@pytest.mark.parametrize("problem", [0, 1, 5, 10, 13, 40, 41])
+def test_strong_multiplicative_noise_converges_on_the_default_grid(problem):
+    """|C + D theta1| from 0.8 to 1.7 in the closed loop: the end-node closure used to oscillate
+    there for 200 steps. On the default grid the solver converges, and the value, mean and
+    variance match the closed form to 1e-6 on the inner half."""
+    from exploratory.family import scalar_problem
+
+    p = scalar_problem(problem)
+    cf = solve(p)
+    sol = solve_hjb(p)
+    assert sol.converged and sol.boundary == "quadratic" and sol.x.size == 1601
+    i = _inner(sol)
+    V, mu = cf.value(sol.x[i]), cf.policy.mean(sol.x[i])
+    assert np.max(np.abs(sol.value[i] - V)) <= 1e-6 * max(1.0, np.max(np.abs(V)))
+    assert np.max(np.abs(sol.mean[i] - mu)) <= 1e-6 * max(1.0, np.max(np.abs(mu)))
+    assert np.max(np.abs(sol.variance[i] / float(cf.policy.cov(0.0)) - 1)) <= 1e-6
+    assert sol.x[0] <= -4 and sol.x[-1] >= 4  # the inner half holds [-2, 2]
+
+
+def test_more_points_is_not_worse():
+    """Problem 0 failed to converge, and more points made it worse. Now 401 to 6401 points all
+    converge to the closed form."""
+    from exploratory.family import scalar_problem
+
+    p = scalar_problem(0)
+    V = solve(p).value
+    for K in (401, 1601, 6401):
+        sol = solve_hjb(p, domain=(-4, 4), points=K)
+        assert sol.converged
+        assert np.max(np.abs(sol.value - V(sol.x))) < 1e-8 * np.max(np.abs(V(sol.x)))
+
+
+def test_second_order_where_the_peclet_number_exceeds_one():
+    """The manufactured solution on 201, 401 and 801 points has cells with Pe from 2 to 8, where
+    the fitted (upwinded) scheme was first order; central differences are second order there:
+    fitted slope within 0.3 of 2. And an LQ problem with Pe = 1.9 (family problem 23) is exact
+    to round-off, where the fitted scheme left 8e-3."""
+    from exploratory.family import scalar_problem
+
+    errs, hs = [], []
+    for K in (201, 401, 801):
+        sol = solve_hjb(MANUFACTURED, domain=(-6, 6), points=K)
+        assert sol.converged and sol.max_peclet > 1.0
+        errs.append(inner_error(sol, v_star(sol.x), 3.0))
+        hs.append(sol.x[1] - sol.x[0])
+    assert abs(np.polyfit(np.log(hs), np.log(errs), 1)[0] - 2.0) < 0.3
+    p = scalar_problem(23)
+    sol = solve_hjb(p, domain=(-4, 4), points=801)
+    assert sol.max_peclet > 1.0
+    assert inner_error(sol, solve(p).value(sol.x), 2.0) < 1e-10
+
+
+def test_failed_equation_boundary_names_the_fix_that_works():
+    """As a ControlLQProblem (Remark-1 class), family problem 1 gets the equation at the end
+    nodes, which does not constrain its far field: the solver refuses, naming
+    boundary="quadratic"; with it, the solution matches the closed form."""
+    from exploratory.family import scalar_problem
+    from exploratory.problem import ControlLQProblem
+
+    p = scalar_problem(1)
+    model = ControlLQProblem.from_lq(p)
+    with pytest.raises(NotSolvableError, match='boundary="quadratic"'):
+        solve_hjb(model, domain=(-4, 4), points=801)
+    sol = solve_hjb(model, domain=(-4, 4), points=801, boundary="quadratic")
+    assert inner_error(sol, solve(p).value(sol.x), 2.0) < 1e-8
+
+
+def test_a_solution_with_an_inadmissible_policy_is_refused(monkeypatch):
+    """The HJB has a second quadratic solution whose policy has infinite value (Theorem 4); it
+    solves the discrete equation too. Should the iteration land on it, the solver refuses."""
+    import exploratory.hjb as H
+    from exploratory import k2_roots
+
+    p = LQProblem(A=-0.3, B=0.8, C=0.4, D=0.5, M=1.2, R=0.2, N=1.1, P=0.3, Q=-0.4, rho=1.0, lam=0.2)
+    other = [r for r in k2_roots(p) if not r.admissible][0]
+    assert other.N_eff > 0  # so its Gibbs policy exists: only admissibility rules it out
+    monkeypatch.setattr(
+        H, "_iterate", lambda m, kind, u, x, *a: (0.5 * other.k2 * x**2, [(0.0, 0.0)], True)
+    )
+    with pytest.raises(NotSolvableError, match="not admissible"):
+        solve_hjb(p, domain=(-4, 4), points=401)

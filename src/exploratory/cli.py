@@ -316,7 +316,8 @@ def cmd_hjb(args: argparse.Namespace) -> int:
     if not args.config:
         raise UsageError("--config FILE is required")
     model, u = _hjb_model(load_config(args.config))
-    sol = solve_hjb(model, domain=(args.domain[0], args.domain[1]), points=args.points, u_grid=u)
+    domain = None if args.domain is None else (args.domain[0], args.domain[1])
+    sol = solve_hjb(model, domain=domain, points=args.points, u_grid=u, boundary=args.boundary)
     if args.json:
         print(
             json.dumps(
@@ -328,6 +329,7 @@ def cmd_hjb(args: argparse.Namespace) -> int:
                     "residual": sol.residual,
                     "iterations": sol.iterations,
                     "hamiltonian": sol.hamiltonian,
+                    "boundary": sol.boundary,
                     "max_peclet": sol.max_peclet,
                 }
             )
@@ -335,7 +337,7 @@ def cmd_hjb(args: argparse.Namespace) -> int:
         return 0
     print(
         f"HJB solved on [{sol.x[0]:g}, {sol.x[-1]:g}] with {sol.x.size} points "
-        f"({sol.hamiltonian} Hamiltonian): {sol.iterations} policy-iteration steps, "
+        f"({sol.hamiltonian} Hamiltonian, {sol.boundary} boundary): {sol.iterations} steps, "
         f"residual {sol.residual:.2e}, max Peclet {sol.max_peclet:.2f}"
     )
     print(f"{'x':>10} {'v(x)':>14} {'mean':>12} {'variance':>12}")
@@ -573,8 +575,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="LQ keys, Remark-1 polynomials, or a "
         "polynomial (x, u) reward with a control set U (docs/hjb.md)",
     )
-    hp.add_argument("--domain", nargs=2, type=float, metavar=("LO", "HI"), required=True)
-    hp.add_argument("--points", type=int, default=1601)
+    hp.add_argument(
+        "--domain",
+        nargs=2,
+        type=float,
+        metavar=("LO", "HI"),
+        default=None,
+        help="the truncated state domain (default: from a first pass, covering the optimal "
+        "state's stationary law; docs/hjb.md)",
+    )
+    hp.add_argument("--points", type=int, default=1601, help="grid nodes (default: 1601)")
+    hp.add_argument(
+        "--boundary",
+        choices=("auto", "quadratic", "equation"),
+        default="auto",
+        help="the end condition: quadratic far field, or the equation at the end nodes "
+        "(default auto: quadratic for LQ keys, equation otherwise)",
+    )
     hp.add_argument("--json", action="store_true", help="print x, value, mean, variance arrays")
     hp.set_defaults(func=cmd_hjb)
     lp = sub.add_parser("learn", help="learn the optimal policy from the black-box environment")

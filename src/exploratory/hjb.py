@@ -18,35 +18,52 @@ The equation (HJB) with the Gibbs maximiser (optimizer) substituted is the "soft
   sigma~^2 = sum p_j sigma_j^2, and the entropy H(pi) = -sum p_j ln(p_j/w_j). With these,
   r~ + lam H + ... = lam ln Z holds exactly in the discrete sense.
 
-**Discretisation.** Uniform grid x_0..x_{K-1} on the domain. Interior nodes use central
-differences for v' and v''. Where the central scheme would not be monotone (cell Peclet number
-Pe = |b~| h / sigma~^2 > 1, drift-dominated cells), the diffusion sigma~^2/2 is raised by the
-factor max(1, Pe), the least artificial diffusion that makes the row monotone. This is the
-"minimal upwinding" of the upwind/central family, and it tends to first-order upwinding as
-Pe grows. Where Pe <= 1 the scheme is plain central differencing: second order, and exact on
-quadratics. The factor is continuous in Pe, with no discrete switching between stencils, so
-policy iteration does not cycle. The Gibbs step uses the plain central v'': feeding the
-fitted one back into it would inflate the mean through the C D v'' term, then the drift, then the
-Peclet number, then the fit. Where Pe <= 1 the two coincide and the discrete equation is solved
-exactly. Where the fit is active, the reported residual (central derivatives) shows the O(h)
-artificial diffusion honestly.
+**Discretisation.** Uniform grid x_0..x_{K-1} on the domain, central differences for v' and
+v'' at the interior nodes: second order, and exact on quadratics, whatever the cell Peclet
+number Pe = |b~| h / sigma~^2. (Where the noise vanishes at some state, Pe is unbounded there;
+an upwinded or exponentially fitted scheme would make those cells monotone but first order,
+which is what an earlier version did: errors of 1e-4 to 1e-2 on LQ problems with Pe > 1. The
+value function is smooth, and the pseudo-transient iteration below supplies the robustness
+that monotonicity gave.)
 
-**Boundary:** no boundary data are imposed. The HJB equation itself holds at the two end nodes,
-with one-sided second-order differences v' = (-3v_0 + 4v_1 - v_2)/(2h) and
-v'' = (2v_0 - 5v_1 + 4v_2 - v_3)/h^2 (mirrored at the right end). These are exact for
-quadratics. The treatment assumes v is smooth up to the boundary, which holds when the problem
-is asymptotically LQ, for example with bounded nonlinearities. The accuracy claims, and the
-convergence-order test, concern the inner half of the domain. At the end nodes, round-off in
-the one-sided stencils (condition ~ h^-2) sets a floor near 1e-7 once K is a few thousand.
+**Boundary** (``boundary``). The HJB equation is a second-order ODE: on a truncated domain it
+needs a condition at each end. Its homogeneous solutions grow like |x|^alpha+ and |x|^alpha-
+at infinity (for asymptotically linear drift and quadratic noise), with alpha+ > 2 for an
+admissible policy; the value function is the solution *without* the |x|^alpha+ part, and the
+condition must remove it.
 
-**Solver.** Policy iteration. Given the policy, the equation is linear,
-(rho - b~ D1 - 1/2 sigma~^2 D2) v = r~ + lam H(pi), and it is solved with sparse LU; the
-policy is then improved to the Gibbs maximiser of the new v. By the envelope theorem,
-dH/dv' = b~(pi*) and dH/dv'' = 1/2 sigma~^2(pi*), so each step is a Newton step on the discrete
-HJB equation. (The fitting factor is frozen within a step, so where it is active convergence
-is fast but not strictly quadratic.) The iteration stops when the update is below ``tol``
-(relative to max |v|), or when it has fallen below 1e-7 relative and stopped halving: that is
-the round-off floor of the grid (fine grids, condition ~ h^-2).
+* ``"quadratic"`` (the default for an LQ problem): the value is quadratic far out, imposed as a
+  vanishing third difference v(x_0) - 3 v(x_q) + 3 v(x_2q) - v(x_3q) = 0 over a macroscopic
+  spacing q = (K - 1)/8, and likewise at the right end. It is exact whenever v is quadratic
+  (every LQ problem), and it removes the growing mode strongly because the spacing is
+  macroscopic; over a spacing of one cell the same condition constrains it only at O(h^3),
+  and the discrete problem keeps a near-null mode (errors of 1e-4 with residuals of 1e-11).
+* ``"equation"`` (the default otherwise): the HJB equation itself at the two end nodes, with
+  one-sided second-order v' = (-3v_0 + 4v_1 - v_2)/(2h) and v'' = (2v_0 - 5v_1 + 4v_2 - v_3)/h^2
+  (mirrored at the right end). It imposes no far-field form, so it serves problems that are not
+  quadratic far out (the manufactured solution of the tests has sines), but it leaves the
+  growing mode weakly constrained: where the closed-loop multiplicative noise is strong
+  (|C + D theta1| above about 0.6 in an LQ problem) it fails to converge. The solver then says
+  so, and names ``boundary="quadratic"`` for problems that are quadratic far out.
+
+The accuracy claims concern the inner half of the domain.
+
+**Solver.** Policy iteration, globalised by pseudo-transient continuation. Given the policy the
+equation is linear, and each step solves
+
+    (rho + 1/tau - b~ D1 - 1/2 sigma~^2 D2) v_new = r~ + lam H(pi) + v / tau
+
+with sparse LU, then improves the policy to the Gibbs maximiser of v_new. By the envelope
+theorem dH/dv' = b~(pi*) and dH/dv'' = 1/2 sigma~^2(pi*), so without the 1/tau term each step is
+a Newton step on the discrete HJB equation; with it, a step of implicit Euler in the
+pseudo-time tau of the finite-horizon problem started from v = 0, whose value converges to the
+infinite-horizon one as the horizon grows (for LQ, the Riccati ODE from k2 = 0 runs into the
+admissible root, not the other one). tau starts at 0.1/rho and grows with the residual's fall,
+at least twofold per accepted step (switched evolution relaxation); a step that makes the
+residual grow tenfold, or leaves no Gaussian maximiser, is rejected and tau quartered. Once
+tau rho >= 1e10 the iteration is plain policy iteration, and it stops when the update is below
+``tol`` (relative to max |v|), or when it has fallen below 1e-8 and stopped halving: the
+round-off floor of the grid (condition ~ h^-2).
 """
 
 from __future__ import annotations
@@ -62,7 +79,13 @@ from .errors import NotSolvableError, ParameterError
 from .policy import GaussianPolicy, GridPolicy, Policy
 from .problem import ControlledDiffusion, ControlLQProblem, LQProblem
 
-__all__ = ["HJBSolution", "solve_hjb", "gaussian_hamiltonian", "quadrature_hamiltonian"]
+__all__ = [
+    "HJBSolution",
+    "solve_hjb",
+    "default_domain",
+    "gaussian_hamiltonian",
+    "quadrature_hamiltonian",
+]
 
 _REF = "Section 3, eq. (HJB)"
 
@@ -84,9 +107,11 @@ class HJBSolution:
             central (and one-sided end) differences for v', v''.
         iterations: policy-iteration steps.
         history: (update size, residual) after each step.
-        converged: whether the update fell below ``tol``.
-        max_peclet: the largest cell Peclet number |b~| h / sigma~^2 (the fitting matters
-            where it exceeds about 1).
+        converged: whether the update fell below ``tol`` (or stalled at the round-off
+            floor) once the iteration was plain policy iteration.
+        max_peclet: the largest cell Peclet number |b~| h / sigma~^2 (central differences
+            stay second order whatever it is).
+        boundary: the end condition used, ``"quadratic"`` or ``"equation"``.
     """
 
     x: np.ndarray
@@ -102,6 +127,7 @@ class HJBSolution:
     history: tuple[tuple[float, float], ...]
     converged: bool
     max_peclet: float
+    boundary: str
 
     def value_at(self, x: Any) -> Any:
         """v at arbitrary states, by linear interpolation on the grid."""
@@ -172,10 +198,7 @@ def quadrature_hamiltonian(model: ControlledDiffusion, u: np.ndarray, x, dv, d2v
 
 
 # -- discretisation ---------------------------------------------------------------------------
-def _fit(b: np.ndarray, s2: np.ndarray, h: float) -> np.ndarray:
-    """The diffusion factor max(1, Pe), Pe = |b~| h / sigma~^2: the least added diffusion that
-    makes the central scheme monotone (central, and second order, wherever Pe <= 1)."""
-    return np.maximum(1.0, np.abs(b) * h / np.maximum(s2, 1e-300))
+BOUNDARIES = ("auto", "quadratic", "equation")
 
 
 def _derivatives(v: np.ndarray, h: float):
@@ -192,29 +215,89 @@ def _derivatives(v: np.ndarray, h: float):
     return dv, d2v
 
 
-def _operator(K: int, h: float, rho: float, b: np.ndarray, s2: np.ndarray, fit: np.ndarray):
-    """The matrix of v -> rho v - b~ v' - 1/2 sigma~^2 v'' with the stencils of _derivatives.
-
-    Inside, the off-diagonal entries are -(eps_f/h^2 -+ b/(2h)) with eps_f = fit sigma~^2/2 >=
-    |b| h/2, so they are non-positive: the interior rows are monotone for every Peclet number.
-    """
-    i = np.arange(1, K - 1)
-    eps = 0.5 * s2[i] * fit[i]
-    bi = b[i]
-    rows = [i, i, i]
-    cols = [i - 1, i, i + 1]
-    vals = [-eps / h**2 + bi / (2 * h), rho + 2 * eps / h**2, -eps / h**2 - bi / (2 * h)]
+def _boundary_rows(K: int, h: float, rho: float, b, s2, shift: float, boundary: str):
+    """(rows, cols, vals) of the two end rows (module docstring, "Boundary")."""
+    out = []
+    if boundary == "quadratic":
+        q = max(1, (K - 1) // 8)
+        for end, sgn in ((0, 1), (K - 1, -1)):
+            cols = end + sgn * q * np.arange(4)
+            out.append((np.full(4, end), cols, np.array([1.0, -3.0, 3.0, -1.0])))
+        return out
     c1 = np.array([-3.0, 4.0, -1.0, 0.0]) / (2 * h)
     c2 = np.array([2.0, -5.0, 4.0, -1.0]) / (h * h)
-    for end, sgn, idx in ((0, 1.0, [0, 1, 2, 3]), (K - 1, -1.0, [K - 1, K - 2, K - 3, K - 4])):
+    for end, sgn in ((0, 1), (K - 1, -1)):
         coef = -b[end] * sgn * c1 - 0.5 * s2[end] * c2
-        coef[0] += rho
-        rows.append(np.full(4, end))
-        cols.append(np.array(idx))
-        vals.append(coef)
+        coef[0] += rho + shift
+        out.append((np.full(4, end), end + sgn * np.arange(4), coef))
+    return out
+
+
+def _operator(K, h, rho, b, s2, shift: float, boundary: str):
+    """The matrix of v -> (rho + shift) v - b~ v' - 1/2 sigma~^2 v'' with central differences
+    inside, and the end rows of ``boundary``."""
+    i = np.arange(1, K - 1)
+    eps, bi = 0.5 * s2[i], b[i]
+    rows, cols = [i, i, i], [i - 1, i, i + 1]
+    vals = [-eps / h**2 + bi / (2 * h), rho + shift + 2 * eps / h**2, -eps / h**2 - bi / (2 * h)]
+    for r, c, v in _boundary_rows(K, h, rho, b, s2, shift, boundary):
+        rows.append(r)
+        cols.append(c)
+        vals.append(v)
     return sp.csc_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(K, K)
     )
+
+
+def _hamiltonian(m, kind: str, u, x, v, h):
+    """(mean, variance, b~, sigma~^2, r~ + lam H(pi), H) of the Gibbs policy of v at the nodes."""
+    dv, d2v = _derivatives(v, h)
+    if kind == "gaussian":
+        H, mean, var, b, s2, g = gaussian_hamiltonian(m, x, dv, d2v)
+    else:
+        H, mean, var, b, s2, g, _ = quadrature_hamiltonian(m, u, x, dv, d2v)
+    return mean, var, b, s2, g, H
+
+
+def _residual(m, kind, u, x, v, h, boundary: str) -> float:
+    """max |rho v - H(x, v', v'')| / max(1, max |rho v|), over the nodes where the equation is
+    imposed (not the end nodes of the quadratic condition)."""
+    r = m.rho * v - _hamiltonian(m, kind, u, x, v, h)[5]
+    if boundary == "quadratic":
+        r = r[1:-1]
+    return float(np.max(np.abs(r)) / max(1.0, float(np.max(np.abs(m.rho * v)))))
+
+
+def _iterate(m, kind, u, x, boundary, tol, max_iter):
+    """Pseudo-transient policy iteration (module docstring): (v, history, converged)."""
+    h, K = x[1] - x[0], x.size
+    v = np.zeros(K)
+    _hamiltonian(m, kind, u, x, v, h)  # raises if even v = 0 has no Gibbs maximiser
+    tau, res, prev = 1e-3 / m.rho, np.inf, np.inf
+    history: list[tuple[float, float]] = []
+    for _ in range(max_iter):
+        _, _, b, s2, g, _ = _hamiltonian(m, kind, u, x, v, h)
+        rhs = g + v / tau
+        if boundary == "quadratic":
+            rhs[0] = rhs[-1] = 0.0
+        v_new = spla.spsolve(_operator(K, h, m.rho, b, s2, 1.0 / tau, boundary), rhs)
+        try:
+            res_new = _residual(m, kind, u, x, v_new, h, boundary)
+        except NotSolvableError:  # no Gaussian maximiser at the new v: too long a step
+            res_new = np.inf
+        if not (np.all(np.isfinite(v_new)) and res_new <= 10 * res):
+            tau *= 0.25
+            if tau * m.rho < 1e-12:
+                break
+            continue
+        step = float(np.max(np.abs(v_new - v))) / max(1.0, float(np.max(np.abs(v_new))))
+        history.append((step, res_new))
+        tau = min(tau * min(max(res / res_new if res_new > 0 else 100.0, 2.0), 100.0), 1e15 / m.rho)
+        v, res = v_new, res_new
+        if tau * m.rho >= 1e10 and (step <= tol or (step > 0.5 * prev and step <= 1e-8)):
+            return v, history, True
+        prev = step
+    return v, history, False
 
 
 def _as_model(model: Any, u_grid: Any, hamiltonian: str):
@@ -247,13 +330,17 @@ def _as_model(model: Any, u_grid: Any, hamiltonian: str):
     raise ParameterError("model", f"unsupported model type {type(model).__name__}", _REF)
 
 
+DEFAULT_POINTS = 1601
+
+
 def solve_hjb(
     model: LQProblem | ControlLQProblem | ControlledDiffusion,
     *,
-    domain: tuple[float, float],
-    points: int,
+    domain: tuple[float, float] | None = None,
+    points: int | None = None,
     u_grid: Any = None,
     hamiltonian: str = "auto",
+    boundary: str = "auto",
     tol: float = 1e-10,
     max_iter: int = 200,
     require_convergence: bool = True,
@@ -263,73 +350,140 @@ def solve_hjb(
     Args:
         model: a scalar :class:`LQProblem`, a :class:`ControlLQProblem` (Gaussian Hamiltonian),
             or a :class:`ControlledDiffusion` with n = m = 1 (quadrature on ``u_grid``).
-        domain: (lo, hi), the truncated state domain.
-        points: number of grid nodes (>= 5).
+        domain: (lo, hi), the truncated state domain. Default: from the problem
+            (:func:`default_domain`).
+        points: number of grid nodes (>= 5). Default: 1601.
         u_grid: increasing control nodes (U = [u_grid[0], u_grid[-1]]), for quadrature.
         hamiltonian: ``"auto"``, or force ``"gaussian"`` / ``"quadrature"``. A
             ControlLQProblem can be solved with quadrature, to check that the Gaussian emerges.
-        tol: stop when max |v_new - v| <= tol * max(1, max |v|).
-        max_iter: at most this many policy-iteration steps.
+        boundary: ``"quadratic"`` (v quadratic far out), ``"equation"`` (the HJB equation at
+            the end nodes), or ``"auto"``: quadratic for an :class:`LQProblem`, else equation.
+        tol: stop when max |v_new - v| <= tol * max(1, max |v|), once the pseudo-time step has
+            grown to plain policy iteration.
+        max_iter: at most this many steps.
         require_convergence: raise if the iteration has not converged (otherwise return the
             last iterate with ``converged=False``).
 
     Raises:
         ParameterError: bad arguments.
-        NotSolvableError: no Gaussian maximiser at some node (r2 + D^2 v''/2 >= 0), or a
-            singular linear system.
+        NotSolvableError: no Gaussian maximiser even at v = 0 (r2 >= 0 somewhere), or no
+            convergence (the message says what to change).
     """
     m, kind = _as_model(model, u_grid, hamiltonian)
+    if boundary not in BOUNDARIES:
+        raise ParameterError("boundary", f"must be one of {BOUNDARIES}, got {boundary!r}")
+    if boundary == "auto":
+        boundary = "quadratic" if isinstance(model, LQProblem) else "equation"
+    u = _control_grid(u_grid) if kind == "quadrature" else None
+    lo, hi = (
+        default_domain(model, u_grid, hamiltonian, boundary)
+        if domain is None
+        else (_checked_domain(domain))
+    )
+    K = DEFAULT_POINTS if points is None else points
+    if not isinstance(K, (int, np.integer)) or isinstance(K, bool) or K < 5:
+        raise ParameterError("points", f"must be an integer >= 5, got {points!r}")
+    x = np.linspace(lo, hi, int(K))
+    v, history, converged = _iterate(m, kind, u, x, boundary, tol, max_iter)
+    if not converged and require_convergence:
+        raise NotSolvableError(
+            "policy iteration", _no_convergence(history, boundary, max_iter), _REF
+        )
+    sol = _solution(m, kind, u, x, v, history, converged, boundary)
+    if isinstance(model, LQProblem):
+        _require_admissible(model, sol)
+    return sol
+
+
+def _require_admissible(problem: LQProblem, sol: HJBSolution) -> None:
+    """For an LQ problem the policy is N(theta1 x + theta2, phi) exactly: refuse a solution of
+    the discrete equation whose policy has infinite value (the HJB's other quadratic solution,
+    Theorem 4), which the residual alone cannot tell apart."""
+    from .evaluate import evaluate_policy
+    from .policy import LinearGaussianPolicy
+
+    theta1, theta2 = np.polyfit(sol.x, sol.mean, 1)
+    pol = LinearGaussianPolicy(float(theta1), float(theta2), float(np.median(sol.variance)))
+    ev = evaluate_policy(problem, pol)
+    if not ev.admissible:
+        raise NotSolvableError(
+            "policy iteration",
+            f"converged to a solution whose policy (mean gain {theta1:.4g}) is not admissible: "
+            f"its second moments grow at rate {ev.growth_rate:.4g} >= rho = {problem.rho:g}; "
+            "the closed form (exploratory solve) is exact for this problem",
+            "Theorem 4; conditions (iv)-(v) of Section 4",
+        )
+
+
+def _no_convergence(history, boundary: str, max_iter: int) -> str:
+    last = (
+        f"last update {history[-1][0]:.2g}, residual {history[-1][1]:.2g}"
+        if history
+        else ("no step was accepted")
+    )
+    hint = (
+        'the end-node closure (boundary="equation") does not constrain the far field when the '
+        "closed-loop multiplicative noise is strong; if the problem is quadratic far out, pass "
+        'boundary="quadratic" (exploratory hjb --boundary quadratic), else widen the domain'
+        if boundary == "equation"
+        else "widen the domain, or raise max_iter"
+    )
+    return f"did not converge in {max_iter} steps ({last}): {hint}"
+
+
+def _checked_domain(domain: Any) -> tuple[float, float]:
     try:
         lo, hi = (float(domain[0]), float(domain[1]))
     except (TypeError, ValueError, IndexError):
         raise ParameterError("domain", f"must be (lo, hi), got {domain!r}") from None
     if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
         raise ParameterError("domain", f"needs finite lo < hi, got {domain!r}")
-    if not isinstance(points, (int, np.integer)) or points < 5:
-        raise ParameterError("points", f"must be an integer >= 5, got {points!r}")
-    u = None
-    if kind == "quadrature":
-        u = np.asarray(u_grid, float)
-        if u.ndim != 1 or u.size < 3 or not np.all(np.diff(u) > 0) or not np.all(np.isfinite(u)):
-            raise ParameterError("u_grid", "must be a finite increasing grid of >= 3 controls")
-    K = int(points)
-    x = np.linspace(lo, hi, K)
+    return lo, hi
+
+
+def _control_grid(u_grid: Any) -> np.ndarray:
+    u = np.asarray(u_grid, float)
+    if u.ndim != 1 or u.size < 3 or not np.all(np.diff(u) > 0) or not np.all(np.isfinite(u)):
+        raise ParameterError("u_grid", "must be a finite increasing grid of >= 3 controls")
+    return u
+
+
+def default_domain(
+    model: Any, u_grid: Any = None, hamiltonian: str = "auto", boundary: str = "auto"
+) -> tuple[float, float]:
+    """The default domain, from a first pass on [-8, 8] with 401 nodes.
+
+    The closed loop of the first pass, fitted on [-4, 4] by a linear drift a x + c and a
+    quadratic sigma~^2 = s2 x^2 + s1 x + s0, gives the stationary mean m0 = -c/a and variance
+    of the optimal state when it has them (a < 0 and 2a + s2 < 0). The domain is then
+    [m0 - L, m0 + L] with L = 8 standard deviations, widened to contain [-4, 4], so that its
+    inner half covers the state's stationary law and the states around 0; otherwise it is
+    [-8, 8].
+    """
+    m, kind = _as_model(model, u_grid, hamiltonian)
+    if boundary == "auto":
+        boundary = "quadratic" if isinstance(model, LQProblem) else "equation"
+    u = _control_grid(u_grid) if kind == "quadrature" else None
+    x = np.linspace(-8.0, 8.0, 401)
+    v, _, _ = _iterate(m, kind, u, x, boundary, 1e-8, 100)
+    _, _, b, s2, _, _ = _hamiltonian(m, kind, u, x, v, x[1] - x[0])
+    inner = np.abs(x) <= 4
+    a, c = np.polyfit(x[inner], b[inner], 1)
+    q2, q1, q0 = np.polyfit(x[inner], s2[inner], 2)
+    if not (a < 0 and 2 * a + q2 < 0):
+        return -8.0, 8.0
+    m0 = -c / a
+    second = -((2 * c + q1) * m0 + q0) / (2 * a + q2)
+    sd = float(np.sqrt(max(second - m0 * m0, 0.0)))
+    L = 8.0 * sd
+    return float(min(m0 - L, -4.0)), float(max(m0 + L, 4.0))
+
+
+def _solution(m, kind, u, x, v, history, converged, boundary) -> HJBSolution:
     h = x[1] - x[0]
-    v = np.zeros(K)
-    fit = np.ones(K)
-    history = []
-    converged = False
-    for _ in range(max_iter):
-        dv, d2v = _derivatives(v, h)
-        if kind == "gaussian":
-            _, mean, var, b, s2, g = gaussian_hamiltonian(m, x, dv, d2v)
-        else:
-            _, mean, var, b, s2, g, _ = quadrature_hamiltonian(m, u, x, dv, d2v)
-        fit = _fit(b, s2, h)
-        L = _operator(K, h, m.rho, b, s2, fit)
-        v_new = spla.spsolve(L, g)
-        if not np.all(np.isfinite(v_new)):
-            raise NotSolvableError(
-                "linear system", "policy evaluation gave non-finite values", _REF
-            )
-        step = float(np.max(np.abs(v_new - v)))
-        v = v_new
-        history.append((step, _residual(m, kind, u, x, v, h)))
-        scale = max(1.0, float(np.max(np.abs(v))))
-        stalled = len(history) > 2 and step > 0.5 * history[-2][0] and step <= 1e-7 * scale
-        if step <= tol * scale or stalled:  # converged, or at the round-off floor of the grid
-            converged = True
-            break
-    if not converged and require_convergence:
-        raise NotSolvableError(
-            "policy iteration",
-            f"did not converge in {max_iter} steps (last update {history[-1][0]:.2g}). Try "
-            "increasing `points` (the grid may be too coarse for the drift) or `max_iter`",
-            _REF,
-        )
     dv, d2v = _derivatives(v, h)
+    mean, var, b, s2, _, _ = _hamiltonian(m, kind, u, x, v, h)
     if kind == "gaussian":
-        _, mean, var, *_ = gaussian_hamiltonian(m, x, dv, d2v)
         xs, mu_n, var_n = x.copy(), mean.copy(), var.copy()
         policy: Policy = GaussianPolicy(
             lambda z: np.interp(z[..., 0], xs, mu_n)[..., None],
@@ -339,7 +493,7 @@ def solve_hjb(
             is_scalar=True,
         )
     else:
-        _, mean, var, _, _, _, logd = quadrature_hamiltonian(m, u, x, dv, d2v)
+        logd = quadrature_hamiltonian(m, u, x, dv, d2v)[6]
         policy = GridPolicy(u, _interp_rows(x, logd), n=1, is_scalar=True)
     return HJBSolution(
         x=x,
@@ -350,21 +504,13 @@ def solve_hjb(
         mean=mean,
         variance=var,
         hamiltonian=kind,
-        residual=history[-1][1],
+        residual=history[-1][1] if history else float("nan"),
         iterations=len(history),
         history=tuple(history),
         converged=converged,
         max_peclet=float(np.max(np.abs(b) * h / np.maximum(s2, 1e-300))),
+        boundary=boundary,
     )
-
-
-def _residual(m, kind, u, x, v, h) -> float:
-    dv, d2v = _derivatives(v, h)
-    if kind == "gaussian":
-        H = gaussian_hamiltonian(m, x, dv, d2v)[0]
-    else:
-        H = quadrature_hamiltonian(m, u, x, dv, d2v)[0]
-    return float(np.max(np.abs(m.rho * v - H)) / max(1.0, float(np.max(np.abs(m.rho * v)))))
 
 
 def _interp_rows(x: np.ndarray, table: np.ndarray):
