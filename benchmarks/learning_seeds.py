@@ -1,9 +1,12 @@
-"""Reliability of the learners: the gap left over 40 held-out seeds at the test budget.
+"""Reliability of the learners on the development problems: the gap left over 40 seeds.
 
 Run:  python benchmarks/learning_seeds.py
 Writes benchmarks/results/learning_seeds.{json,md}. The budget is 20k environment steps at
-dt = 0.01 (the budget of the tests), and the seeds are 100-139. The defaults were tuned on seeds
-0-7, so these seeds are held out. Scores are exact (moment equations).
+dt = 0.01 (the budget of the tests), and the seeds are 100-139. These are the problems the
+learners were developed on (examples.learning_problems), and design choices of earlier versions
+were made looking at these very seeds, so neither the problems nor the seeds are held out:
+this measures the spread over seeds on known problems. The held-out evidence is the problem
+family's test split (benchmarks/problem_family.py). Scores are exact (moment equations).
 """
 
 from __future__ import annotations
@@ -49,9 +52,11 @@ def main() -> None:
     res.mkdir(exist_ok=True)
     (res / "learning_seeds.json").write_text(json.dumps({"date": date, "rows": out}, indent=1))
     lines = [
-        f"# Learner reliability: gap left over 40 held-out seeds ({date})",
+        f"# Learner reliability on the development problems: gap left over 40 seeds ({date})",
         "",
-        "20k environment steps, dt = 0.01, seeds 100-139, exact scores.",
+        "`python benchmarks/learning_seeds.py`: 20k environment steps, dt = 0.01, seeds "
+        "100-139, exact scores. Neither the problems nor the seeds are held out (earlier "
+        "versions were tuned on them); the held-out evidence is `problem_family_test.md`.",
         "",
         "| problem / learner | median | 90th percentile | max | share > 2 % | inadmissible |",
         "|---|---|---|---|---|---|",

@@ -38,6 +38,15 @@ SPLIT = {
     "test": {"scalar": range(1000, 1100), "matrix": range(1000, 1020), "seeds": (100, 101, 102)},
 }
 LEARNERS = {"q-learning": 1.0, "actor-critic": 0.7}  # the actor's step alpha
+#: Settings measured against the defaults on the train split (--ablation): environment and
+#: QLearningConfig overrides.
+VARIANTS = {
+    "default": ({}, {}),
+    "critic without the control variate (increment = ito)": ({}, {"increment": "ito"}),
+    "episodes of 10 time units (the earlier default)": ({"horizon": 10.0}, {}),
+    "exploration variance 0.25": ({}, {"explore_variance": 0.25}),
+    "exploration variance 4": ({}, {"explore_variance": 4.0}),
+}
 SCALAR_BUDGETS = (10_000, 50_000)
 MATRIX_BUDGET = 50_000
 DT = 0.01
@@ -57,35 +66,61 @@ def split_commit() -> str:
     return lines[-1] if lines else "uncommitted"
 
 
-def learn_run(job: tuple[str, int, str, int, int]) -> dict:
-    """One learning run, scored exactly: (kind, problem seed, learner, steps, learner seed)."""
+def learn_run(job: tuple) -> dict:
+    """One learning run, scored exactly: (kind, problem seed, learner, steps, learner seed,
+    variant), the variant a name from ``VARIANTS``."""
     from exploratory.errors import ExploratoryError
     from exploratory.family import matrix_problem, scalar_problem
     from exploratory.learn.env import LQVectorEnv
     from exploratory.learn.q_learning import QLearningConfig, q_learning
     from exploratory.learn.scoring import score_policy
 
-    kind, pseed, alg, steps, seed = job
+    kind, pseed, alg, steps, seed, variant = job
     p = scalar_problem(pseed) if kind == "scalar" else matrix_problem(pseed)
     row = {"kind": kind, "problem": pseed, "learner": alg, "steps": steps, "seed": seed}
+    row["variant"] = variant
+    env_kw, cfg_kw = VARIANTS[variant]
     t0 = time.perf_counter()
-    env = LQVectorEnv(10, p, dt=DT)
+    env = LQVectorEnv(10, p, dt=DT, **env_kw)
     try:
-        res = q_learning(env, QLearningConfig(steps=steps, seed=seed, alpha=LEARNERS[alg]))
+        if alg == "oracle":
+            pol = oracle(p, env, steps, seed)
+        else:
+            cfg = QLearningConfig(steps=steps, seed=seed, alpha=LEARNERS[alg], **cfg_kw)
+            pol = q_learning(env, cfg).policy
     except ExploratoryError as e:
         row.update(status="refused", error=str(e), seconds=time.perf_counter() - t0)
         return row
     row["seconds"] = time.perf_counter() - t0
-    sc = score_policy(p, res.policy)
+    sc = score_policy(p, pol)
     row.update(status="ok", gap=_num(sc.gap_left), admissible=sc.admissible)
     row["regret"] = {str(k): _num(v) for k, v in sc.regret.items()}
     row["gap_at"] = {str(x): _num(v) for x, v in sc.gap_at.items()}
-    row["unchanged"] = bool(
-        np.allclose(res.policy.mean_gain, 0)
-        and np.allclose(res.policy.mean_offset, 0)
-        and np.allclose(res.policy.covariance, np.eye(p.m))
-    )
     return row
+
+
+def oracle(p, env, steps: int, seed: int):
+    """The information bound's stand-in: an agent that knows every coefficient but the drift's
+    (A, B), collects ``steps`` steps at the optimum's mean with the learners' exploration
+    variance (1), estimates (A, B) by generalised least squares with the *true* noise
+    covariance (the maximum-likelihood estimate for the Euler chain), and plays the optimum of
+    the estimated problem."""
+    from exploratory.learn.collect import collect, explore, start
+    from exploratory.learn.dynamics import _drift_gls
+    from exploratory.learn.transitions import Transitions
+    from exploratory.lq import solve
+
+    star = solve(p).policy
+    ro, data = start(env, seed), Transitions.empty(p.n, p.m)
+    collect(ro, explore(star, 1.0), steps, data)
+    sig = p.diffusion(data.x, data.u)  # (k, n, d)
+    S = np.einsum("kad,kbd->kab", sig, sig) + 1e-12 * np.eye(p.n)
+    F = np.concatenate([np.ones((len(data), 1)), data.x, data.u], axis=1)
+    coef, _ = _drift_gls(F, (data.xn - data.x) / DT, DT * np.linalg.inv(S))
+    A, B = coef[:, 1 : 1 + p.n], coef[:, 1 + p.n :]
+    if p.is_scalar:
+        A, B = A.item(), B.item()
+    return solve(p.replace(A=A, B=B)).policy
 
 
 def hjb_run(job: tuple[int, tuple | None]) -> dict:
@@ -137,17 +172,25 @@ def jobs(split: str, part: str) -> tuple[list, list]:
     learn = []
     if part in ("learn", "all"):
         learn += [
-            ("scalar", ps, alg, steps, seed)
+            ("scalar", ps, alg, steps, seed, "default")
             for ps in s["scalar"]
-            for alg in LEARNERS
+            for alg in (*LEARNERS, "oracle")
             for steps in SCALAR_BUDGETS
             for seed in s["seeds"]
         ]
     if part in ("matrix", "all"):
         learn += [
-            ("matrix", ps, alg, MATRIX_BUDGET, seed)
+            ("matrix", ps, alg, MATRIX_BUDGET, seed, "default")
             for ps in s["matrix"]
-            for alg in LEARNERS
+            for alg in (*LEARNERS, "oracle")
+            for seed in s["seeds"]
+        ]
+    if part == "ablation":
+        learn += [
+            ("scalar", ps, "q-learning", steps, seed, variant)
+            for variant in VARIANTS
+            for ps in s["scalar"]
+            for steps in SCALAR_BUDGETS
             for seed in s["seeds"]
         ]
     hjb = list(s["scalar"]) if part in ("hjb", "all") else []
@@ -176,57 +219,84 @@ def _quantiles(vals: list[float]) -> str:
     return f"{q[0]:.3%} / {q[1]:.3%} / {np.max(a):.3%}"
 
 
+def _select(rows, **keys) -> list[dict]:
+    return [r for r in rows if all(r.get(k) == v for k, v in keys.items())]
+
+
+def _row(label: str, sel: list[dict]) -> str:
+    gaps = [r.get("gap") if r["status"] == "ok" else None for r in sel]
+    within = (_share(sel, lambda r, t=t: _good(r, t)) for t in (1e-2, 2e-3))
+    refused = sum(r["status"] == "refused" for r in sel)
+    return (
+        f"| {label} | {len(sel)} | " + " | ".join(within) + f" | {_quantiles(gaps)} | {refused} |"
+    )
+
+
+_HEAD = (
+    "| runs | ≤ 1 % (mean and ±1) | ≤ 0.2 % (mean and ±1) | gap left: median / 90th pct / max "
+    "| refused |"
+)
+
+
 def learn_table(rows: list[dict]) -> list[str]:
-    lines = [
-        "| problems | learner | steps | runs | ≤ 1 % (mean and ±1) | ≤ 0.2 % (mean and ±1) "
-        "| gap: median / 90th pct / max | refused | start policy returned |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+    lines = ["| problems, learner, steps " + _HEAD, "|---|---|---|---|---|---|"]
     for kind in ("scalar", "matrix"):
-        for alg in LEARNERS:
-            for steps in sorted({r["steps"] for r in rows if r["kind"] == kind}):
-                sel = [
-                    r
-                    for r in rows
-                    if r["kind"] == kind and r["learner"] == alg and r["steps"] == steps
-                ]
-                if not sel:
-                    continue
-                gaps = [r.get("gap") if r["status"] == "ok" else None for r in sel]
-                within_1, within_02 = (
-                    _share(sel, lambda r, t=t: _good(r, t)) for t in (0.01, 2e-3)
-                )
-                lines.append(
-                    f"| {kind} | {alg} | {steps} | {len(sel)} | {within_1}"
-                    f" | {within_02} | {_quantiles(gaps)} | "
-                    f"{sum(r['status'] == 'refused' for r in sel)} | "
-                    f"{sum(bool(r.get('unchanged')) for r in sel)} |"
-                )
+        for alg in (*LEARNERS, "oracle"):
+            for steps in sorted({r["steps"] for r in _select(rows, kind=kind)}):
+                sel = _select(rows, kind=kind, learner=alg, steps=steps, variant="default")
+                if sel:
+                    lines.append(_row(f"{kind}, {alg}, {steps}", sel))
     return lines
 
 
+def ablation_table(rows: list[dict]) -> list[str]:
+    lines = ["| setting, steps " + _HEAD, "|---|---|---|---|---|---|"]
+    for variant in VARIANTS:
+        for steps in SCALAR_BUDGETS:
+            sel = _select(rows, variant=variant, steps=steps)
+            if sel:
+                lines.append(_row(f"{variant}, {steps}", sel))
+    return lines
+
+
+def _gap(r: dict | None) -> float:
+    """The worst of the gap left and the gaps at +-1 (inf if refused or inadmissible)."""
+    if r is None or r["status"] != "ok" or r["gap"] is None:
+        return np.inf
+    return max([r["gap"]] + [np.inf if v is None else v for v in r["gap_at"].values()])
+
+
 def more_data_worse(rows: list[dict]) -> list[str]:
-    """Scalar runs whose 50k gap exceeds the 10k gap by more than 2x and 0.1 point."""
-    by = {
-        (r["problem"], r["learner"], r["seed"], r["steps"]): r
-        for r in rows
-        if r["kind"] == "scalar"
-    }
-    worse = []
-    for (ps, alg, seed, steps), r in by.items():
-        if steps != SCALAR_BUDGETS[1]:
-            continue
-        r10 = by.get((ps, alg, seed, SCALAR_BUDGETS[0]))
-        g10 = r10.get("gap") if r10 and r10["status"] == "ok" else None
-        g50 = r.get("gap") if r["status"] == "ok" else None
-        if g10 is None:
-            continue
-        if g50 is None or (g50 > 2 * g10 and g50 - g10 > 1e-3):
-            worse.append(
-                f"problem {ps}, {alg}, seed {seed}: {g10:.3%} at 10k, "
-                f"{'refused/inf' if g50 is None else f'{g50:.3%}'} at 50k"
-            )
-    return worse
+    """Does 50k steps do worse than 10k? Per learner: the problems where the mean over seeds of
+    the worst gap rose, where the median rose, the single runs (same seed) that rose by more
+    than 2x and 0.1 point, and the geometric mean over problems of the ratio of the means.
+    The gap is heavy-tailed over seeds (a squared parameter error), so medians of three seeds
+    rise by chance; the oracle's row shows what chance alone does."""
+    small, big = SCALAR_BUDGETS
+    scalar = _select(rows, kind="scalar", variant="default")
+    lines = [
+        f"| learner | problems: mean over seeds rose | median rose | runs rose > 2x and 0.1 "
+        f"point | geometric mean of mean({big}) / mean({small}) |",
+        "|---|---|---|---|---|",
+    ]
+    for alg in (*LEARNERS, "oracle"):
+        mean_up = median_up = runs_up = 0
+        ratios = []
+        for ps in sorted({r["problem"] for r in scalar}):
+            g = {
+                st: np.array([_gap(r) for r in _select(scalar, learner=alg, problem=ps, steps=st)])
+                for st in (small, big)
+            }
+            if not (g[small].size and g[big].size):
+                continue
+            mean_up += np.mean(g[big]) > np.mean(g[small])
+            median_up += np.median(g[big]) > np.median(g[small])
+            runs_up += int(np.sum((g[big] > 2 * g[small]) & (g[big] - g[small] > 1e-3)))
+            if np.all(np.isfinite(g[small])) and np.all(np.isfinite(g[big])):
+                ratios.append(np.mean(g[big]) / np.mean(g[small]))
+        geo = f"{np.exp(np.mean(np.log(ratios))):.3f}" if ratios else "-"
+        lines.append(f"| {alg} | {mean_up} | {median_up} | {runs_up} | {geo} |")
+    return lines
 
 
 def hjb_table(rows: list[dict]) -> list[str]:
@@ -238,14 +308,9 @@ def hjb_table(rows: list[dict]) -> list[str]:
     ]
     if not rows:
         return lines
-    good = [r for r in ok if max(r["value_error"], r["mean_error"], r["variance_error"]) <= 1e-6]
-    worst = (
-        " / ".join(
-            f"{max(r[k] for r in ok):.1e}" for k in ("value_error", "mean_error", "variance_error")
-        )
-        if ok
-        else "-"
-    )
+    keys = ("value_error", "mean_error", "variance_error")
+    good = [r for r in ok if max(r[k] for k in keys) <= 1e-6]
+    worst = " / ".join(f"{max(r[k] for r in ok):.1e}" for k in keys) if ok else "-"
     secs = [r["seconds"] for r in ok]
     lines.append(
         f"| {len(rows)} | {len(ok)} | {len(good)} | {worst} | "
@@ -254,19 +319,7 @@ def hjb_table(rows: list[dict]) -> list[str]:
     return lines
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--split", choices=tuple(SPLIT), required=True)
-    ap.add_argument("--part", choices=("learn", "matrix", "hjb", "all"), default="all")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument(
-        "--hjb-grid",
-        nargs=3,
-        type=float,
-        metavar=("LO", "HI", "POINTS"),
-        help="a fixed HJB grid instead of the solver's default",
-    )
-    args = ap.parse_args()
+def _run(args) -> dict:
     import sys
 
     sys.path.insert(0, str(Path(__file__).parent))
@@ -278,53 +331,112 @@ def main() -> None:
         lrows = list(ex.map(learn_run, learn, chunksize=4))
         grid = None if args.hjb_grid is None else (*args.hjb_grid[:2], int(args.hjb_grid[2]))
         hrows = list(ex.map(hjb_run, [(ps, grid) for ps in hjb]))
-    out_json = RESULTS / f"problem_family_{args.split}.json"
-    old = json.loads(out_json.read_text()) if out_json.exists() else {}
-    if args.part != "all":  # keep the other parts of an earlier run
-        keep_kinds = {"learn": ("matrix",), "matrix": ("scalar",), "hjb": ("scalar", "matrix")}
-        lrows = [r for r in old.get("learning", []) if r["kind"] in keep_kinds[args.part]] + lrows
-        if args.part != "hjb":
-            hrows = old.get("hjb", [])
-    data = {
+    return {
         "machine": machine(),
         "split": args.split,
+        "part": args.part,
         "split_commit": split_commit(),
         "seconds": time.perf_counter() - t0,
         "hjb_grid": "default" if args.hjb_grid is None else list(args.hjb_grid),
         "learning": lrows,
         "hjb": hrows,
     }
-    RESULTS.mkdir(exist_ok=True)
-    out_json.write_text(json.dumps(data, indent=1))
-    s = SPLIT[args.split]
-    lines = [
-        f"# Problem family, {args.split} split",
+
+
+def _header(data: dict, title: str) -> list[str]:
+    s, m = SPLIT[data["split"]], data["machine"]
+    return [
+        f"# {title}",
         "",
-        f"Machine: {data['machine']['platform']}, {data['machine']['cpus']} CPUs, numpy "
-        f"{data['machine']['numpy']}, {data['machine']['date']}. Split fixed at commit "
-        f"{data['split_commit'][:12]}.",
+        f"`python benchmarks/problem_family.py --split {data['split']} --part {data['part']}`: "
+        f"{m['platform']}, {m['cpus']} CPUs, numpy {m['numpy']}, {m['date']}, "
+        f"{data['seconds']:.0f} s. The split was fixed at commit {data['split_commit'][:12]}, "
+        "before any method was tuned on it.",
         "",
         f"Problems: scalar seeds {s['scalar'].start}-{s['scalar'].stop - 1}, matrix seeds "
-        f"{s['matrix'].start}-{s['matrix'].stop - 1} (exploratory.family); learner seeds "
-        f"{', '.join(map(str, s['seeds']))}; dt = {DT}, 10 environment copies, default "
-        "settings; exact scores. A run counts as reaching a tolerance when the gap left over "
-        "X0 ~ U(-2, 2) and the gaps at x0 = -1 and +1 are all within it.",
+        f"{s['matrix'].start}-{s['matrix'].stop - 1} of `exploratory.family`; learner seeds "
+        f"{', '.join(map(str, s['seeds']))}; dt = {DT}, 10 environment copies, the default "
+        "settings of `exploratory learn`; exact scores (moment equations). A run counts as "
+        "within a tolerance when the gap left over X0 ~ U(-2, 2) and the gaps at x0 = -1 and "
+        "+1 are all within it. *oracle*: knows every coefficient but (A, B), estimates those "
+        "by maximum likelihood from the same number of steps collected at the optimum's mean, "
+        "and plays the estimated problem's optimum: a stand-in for the information bound.",
         "",
+    ]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--split", choices=tuple(SPLIT), required=True)
+    ap.add_argument("--part", choices=("learn", "matrix", "hjb", "ablation", "all"), default="all")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--hjb-grid",
+        nargs=3,
+        type=float,
+        metavar=("LO", "HI", "POINTS"),
+        help="a fixed HJB grid instead of the solver's default",
+    )
+    ap.add_argument(
+        "--render", action="store_true", help="rewrite the Markdown from the committed JSON"
+    )
+    args = ap.parse_args()
+    if args.render:
+        name = f"problem_family_{args.split}" + ("_ablation" if args.part == "ablation" else "")
+        data = json.loads((RESULTS / f"{name}.json").read_text())
+        _write(name, data, args.part)
+        return
+    data = _run(args)
+    RESULTS.mkdir(exist_ok=True)
+    name = f"problem_family_{args.split}" + ("_ablation" if args.part == "ablation" else "")
+    if args.part != "ablation":
+        data = _merged(data, RESULTS / f"{name}.json")
+    (RESULTS / f"{name}.json").write_text(json.dumps(data, indent=1))
+    _write(name, data, args.part)
+
+
+def _write(name: str, data: dict, part: str) -> None:
+    split = data["split"]
+    if part == "ablation":
+        lines = _header(data, f"Problem family, {split} split: the learner's settings")
+        lines += ["q-learning, scalar problems.", "", *ablation_table(data["learning"]), ""]
+    else:
+        lines = _header(data, f"Problem family, {split} split") + _report(data)
+    (RESULTS / f"{name}.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+def _merged(data: dict, path: Path) -> dict:
+    """An ``--part learn|matrix|hjb`` run keeps the other parts of the earlier results."""
+    if data["part"] == "all" or not path.exists():
+        return data
+    old = json.loads(path.read_text())
+    keep = {"learn": ("matrix",), "matrix": ("scalar",), "hjb": ("scalar", "matrix")}
+    kinds = keep[data["part"]]
+    data["learning"] = [r for r in old["learning"] if r["kind"] in kinds] + data["learning"]
+    if data["part"] != "hjb":
+        data["hjb"] = old["hjb"]
+    data["part"] = "all (merged)"
+    return data
+
+
+def _report(data: dict) -> list[str]:
+    return [
         "## Learning",
         "",
-        *learn_table(lrows),
+        *learn_table(data["learning"]),
         "",
-        "Scalar runs where 50k steps did worse than 10k (more than 2x and 0.1 point):",
+        f"### More data: {SCALAR_BUDGETS[1]} against {SCALAR_BUDGETS[0]} steps (scalar)",
         "",
-        *([f"- {w}" for w in more_data_worse(lrows)] or ["- none"]),
+        "The worst gap of a run is the largest of the gap left and the gaps at x0 = -1 and +1.",
+        "",
+        *more_data_worse(data["learning"]),
         "",
         "## HJB (default grid, inner half of the domain, against the closed form)",
         "",
-        *hjb_table(hrows),
+        *hjb_table(data["hjb"]),
         "",
     ]
-    (RESULTS / f"problem_family_{args.split}.md").write_text("\n".join(lines))
-    print("\n".join(lines))
 
 
 if __name__ == "__main__":

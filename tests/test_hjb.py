@@ -51,14 +51,17 @@ def test_order_of_convergence_manufactured_solution():
     ],
 )
 def test_lq_matches_closed_form(coef):
+    """Central differences and the quadratic end condition are exact on quadratics: the value,
+    mean and variance of Theorem 4 to round-off (1e-9 relative), not to a discretisation
+    error."""
     p = LQProblem(**coef)
     cf = solve(p)
     sol = solve_hjb(p, domain=(-8, 8), points=1601)
     inner = np.abs(sol.x) <= 4
     V = cf.value(sol.x)
-    assert inner_error(sol, V, 4.0) <= 1e-4
-    assert np.max(np.abs(sol.mean - cf.policy.mean(sol.x))[inner]) < 1e-4
-    assert np.max(np.abs(sol.variance - cf.policy.cov(0.0))[inner]) < 1e-4
+    assert inner_error(sol, V, 4.0) <= 1e-9
+    assert np.max(np.abs(sol.mean - cf.policy.mean(sol.x))[inner]) < 1e-9
+    assert np.max(np.abs(sol.variance - cf.policy.cov(0.0))[inner]) < 1e-9
 
 
 def test_quadrature_path_produces_the_gaussian_itself():

@@ -31,8 +31,9 @@ Spaces and their bounds:
   moments grow at a rate below rho, so by at most a factor e over an episode, and states stay
   in the box. Longer episodes let an admissible but growing policy (rate in (0, rho)) carry
   the state far out of the region the scores use (U(-2, 2)), where the increments' noise is
-  largest; on the problem family, 10-unit episodes (the earlier default) left the learners
-  1.5 to 2 times more runs above 1 % of the gap (docs/learning.md).
+  largest: on the problem family's train split at 50k steps, 10-unit episodes (the earlier
+  default) left q-learning above 1 % of the gap on 33 runs of 180, against 10 with 1/rho
+  (``benchmarks/results/problem_family_train_ablation.md``).
 
 Seeding follows the Gymnasium contract: ``reset(seed=...)`` reseeds ``self.np_random``.
 """
