@@ -7,7 +7,7 @@ Problems:
 * the manufactured solution of tests/test_hjb.py (nonlinear dynamics, v* = -0.4 x^2 + 0.3 sin x +
   0.2 cos 0.7x, not a polynomial), on [-6, 6]; error relative to max |v*| on the inner half;
 * two LQ problems with every coefficient non-zero, on [-8, 8], against the closed form.
-Target (issue 5): 1e-6 relative accuracy on the inner half of the manufactured problem within
+Target: 1e-6 relative accuracy on the inner half of the manufactured problem within
 one second. Times are medians of 5 solves, wall clock, on this machine.
 """
 

@@ -3,7 +3,7 @@
 Run:  python benchmarks/learning_vs_sac.py [--seeds 5]
 Writes benchmarks/results/learning_vs_sac.{json,md}.
 
-Protocol (issue 4):
+Protocol:
 * problems: the ANCHORS problem, and two with non-zero P, Q and R;
 * dt = 0.05 (the dt of the ANCHORS figures) and dt = 0.01; episodes of 10 time units, with
   X0 ~ U(-2, 2);
@@ -240,7 +240,7 @@ def render(res: dict, seeds: int) -> None:
                 f"{_spread([r['variance_ratio'] for r in c], '.2f')} | "
                 f"{_spread([r['seconds'] for r in c], '.0f')} |"
             )
-    lines += ["", "## Targets (issue 4)", ""]
+    lines += ["", "## Targets", ""]
     for key, curve in res["sac"].items():
         prob, dts = key.split(" dt=")
         ours = res["ours"].get(f"{prob} dt={float(dts)} q-learning")

@@ -36,6 +36,13 @@ import numpy as np
 SPLIT = {
     "train": {"scalar": range(0, 60), "matrix": range(0, 15), "seeds": (0, 1, 2)},
     "test": {"scalar": range(1000, 1100), "matrix": range(1000, 1020), "seeds": (100, 101, 102)},
+    # Added, and committed, after the first run of "test" and before the changes that run
+    # prompted: the held-out check of those changes (see results/problem_family_test.md).
+    "confirm": {
+        "scalar": range(2000, 2100),
+        "matrix": range(2000, 2020),
+        "seeds": (200, 201, 202),
+    },
 }
 LEARNERS = {"q-learning": 1.0, "actor-critic": 0.7}  # the actor's step alpha
 #: Settings measured against the defaults on the train split (--ablation): environment and
@@ -53,10 +60,12 @@ DT = 0.01
 RESULTS = Path(__file__).parent / "results"
 
 
-def split_commit() -> str:
-    """The commit that fixed the split: the one that added this file."""
+def split_commit(split: str) -> str:
+    """The commit that fixed the split: the one that added this file (train, test), or the one
+    that added the split's entry (confirm)."""
+    which = ["--diff-filter=A"] if split in ("train", "test") else ["-S", f'"{split}": {{']
     out = subprocess.run(
-        ["git", "log", "--diff-filter=A", "--format=%H", "--", "benchmarks/problem_family.py"],
+        ["git", "log", "--format=%H", *which, "--", "benchmarks/problem_family.py"],
         cwd=Path(__file__).parent.parent,
         capture_output=True,
         text=True,
@@ -335,7 +344,7 @@ def _run(args) -> dict:
         "machine": machine(),
         "split": args.split,
         "part": args.part,
-        "split_commit": split_commit(),
+        "split_commit": split_commit(args.split),
         "seconds": time.perf_counter() - t0,
         "hjb_grid": "default" if args.hjb_grid is None else list(args.hjb_grid),
         "learning": lrows,

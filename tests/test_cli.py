@@ -251,7 +251,7 @@ def _exact_scores(p: LQProblem, pol: LinearGaussianPolicy):
 
 @pytest.mark.parametrize("name", ["P1", "2-state"])
 def test_learn_json_policy_and_scores(name, tmp_path, capsys):
-    """`exploratory learn --json` (issue 4): the learned policy and the environment steps used,
+    """`exploratory learn --json`: the learned policy and the environment steps used,
     the default algorithm, and scores that agree with the exact values of that policy computed
     independently; the gap left is below 2 % at 20k steps (the issue's learning claim)."""
     pytest.importorskip("gymnasium")

@@ -1,4 +1,4 @@
-"""The demo report (issue 6): it runs on a small budget, writes every figure, and its numbers
+"""The demo report: it runs on a small budget, writes every figure, and its numbers
 agree with independent routes (Monte Carlo and the HJB solver against the closed forms)."""
 
 from __future__ import annotations

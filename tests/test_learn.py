@@ -268,7 +268,7 @@ def _chain_optimum(p: LQProblem, dt: float) -> LinearGaussianPolicy:
 def test_euler_chain_optimum_leaves_a_gap_of_order_dt_squared():
     """The dt floor of a learner consistent for the chain: the chain's own optimum is O(dt) off
     in its parameters, so its continuous-time gap left is O(dt^2). The fitted order is 2, and at
-    the ANCHORS dt of 0.05 the floor is above the 0.1 % target of issue 4."""
+    the ANCHORS dt of 0.05 the floor is above the 0.1 % target of the learning benchmark."""
     p = _PROBLEMS["ANCHORS"]
     dts = np.array([0.05, 0.025, 0.0125])
     gaps = np.array([score_policy(p, _chain_optimum(p, dt)).gap_left for dt in dts])

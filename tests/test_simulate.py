@@ -1,4 +1,4 @@
-"""Simulation and Monte Carlo (issue 3). Fixed seeds; tolerances are 4 standard errors, and
+"""Simulation and Monte Carlo. Fixed seeds; tolerances are 4 standard errors, and
 orders are fitted slopes compared with theory."""
 
 from __future__ import annotations

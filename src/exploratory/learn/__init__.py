@@ -1,4 +1,4 @@
-"""Model-free learning of the optimal exploratory policy (issue 4): the black-box environment,
+"""Model-free learning of the optimal exploratory policy: the black-box environment,
 the learners, their scoring, and the optional SAC baseline."""
 
 from .env import ENV_ID, LQEnv, LQVectorEnv, register_envs

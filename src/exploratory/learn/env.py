@@ -1,4 +1,4 @@
-"""Gymnasium environments for an LQ problem as a black box (issue 4): ``exploratory/LQ-v0``.
+"""Gymnasium environments for an LQ problem as a black box: ``exploratory/LQ-v0``.
 
 Each step simulates the *classical* dynamics with the agent's action held over ``dt``
 (Euler-Maruyama, exactly the §2 construction from the agent's side):

@@ -1,4 +1,4 @@
-"""Simulation and Monte Carlo policy evaluation (issue 3): schemes, the exploratory and the
+"""Simulation and Monte Carlo policy evaluation: schemes, the exploratory and the
 sampled-action dynamics of §2, exact reference solutions, and the Monte Carlo value."""
 
 from .exact import (
