@@ -300,7 +300,8 @@ def more_data_worse(rows: list[dict]) -> list[str]:
                 continue
             mean_up += np.mean(g[big]) > np.mean(g[small])
             median_up += np.median(g[big]) > np.median(g[small])
-            runs_up += int(np.sum((g[big] > 2 * g[small]) & (g[big] - g[small] > 1e-3)))
+            with np.errstate(invalid="ignore"):  # inf - inf for runs refused at both budgets
+                runs_up += int(np.sum((g[big] > 2 * g[small]) & (g[big] - g[small] > 1e-3)))
             if np.all(np.isfinite(g[small])) and np.all(np.isfinite(g[big])):
                 ratios.append(np.mean(g[big]) / np.mean(g[small]))
         geo = f"{np.exp(np.mean(np.log(ratios))):.3f}" if ratios else "-"

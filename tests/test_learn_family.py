@@ -196,3 +196,42 @@ def test_history_records_every_update_and_is_json():
     steps = [e.env_steps for e in res.history]
     assert steps == sorted(steps) and steps[-1] <= res.env_steps
     json.dumps([e.to_dict() for e in res.history])
+
+
+def test_near_critical_start_is_stabilised_and_learns():
+    """The start N(0, 1) is admissible by only 0.03 (2A + C^2 = rho - 0.03), and the optimum is
+    far from it (gain 2.19). Near the boundary the critic's value, of order 1/(rho - rate), has
+    the wrong sign as often as not, and its steps are refused: without the stabilising step one
+    seed in six ended where it started. With it, every seed reaches a gap below 1 % in 10k
+    steps, and the history says where it stabilised."""
+    A, C = 0.3, -1.3
+    p = LQProblem(
+        A=A, B=-0.8, C=C, D=-0.07, M=1.5, R=0.2, N=0.3, P=-0.1, Q=-0.8,
+        rho=2 * A + C * C + 0.03, lam=0.02,
+    )  # fmt: skip
+    kinds = []
+    for seed in range(6):
+        res = q_learning(LQVectorEnv(10, p), QLearningConfig(steps=10_000, seed=seed))
+        assert score_policy(p, res.policy).gap_left < 0.01
+        kinds += [e.kind for e in res.history]
+    assert "stabilise" in kinds
+
+
+def test_stabilising_step_brings_the_estimated_rate_below_rho():
+    """_stabilise moves the gain down the gradient of the estimated growth rate until the rate
+    is below rho by two standard errors, and does not touch the offset or the covariance."""
+
+    class Fit:
+        def growth(self, pol):  # a quadratic rate in the gain, minimal at K = -2
+            return 3.0 + 0.5 * (pol.mean_gain.item() + 2.0) ** 2 - 2.0
+
+        def growth_se(self, pol):
+            return 0.1
+
+    pol = LinearGaussianPolicy(np.zeros((1, 1)), np.full(1, 0.3), np.full((1, 1), 0.2))
+    fit = Fit()
+    assert fit.growth(pol) + 2 * 0.1 >= 2.5  # rate 3.0 against rho = 2.5: not admissible
+    new = ql._stabilise(fit, pol, 2.5)
+    assert fit.growth(new) + 2 * 0.1 < 2.5
+    assert new.mean_offset.item() == 0.3 and new.covariance.item() == 0.2
+    assert ql._stabilise(fit, pol, 0.5) is None  # the minimum 1.0 + 0.2 is above rho = 0.5

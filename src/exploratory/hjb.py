@@ -58,9 +58,13 @@ theorem dH/dv' = b~(pi*) and dH/dv'' = 1/2 sigma~^2(pi*), so without the 1/tau t
 a Newton step on the discrete HJB equation; with it, a step of implicit Euler in the
 pseudo-time tau of the finite-horizon problem started from v = 0, whose value converges to the
 infinite-horizon one as the horizon grows (for LQ, the Riccati ODE from k2 = 0 runs into the
-admissible root, not the other one). tau starts at 0.1/rho and grows with the residual's fall,
-at least twofold per accepted step (switched evolution relaxation); a step that makes the
-residual grow tenfold, or leaves no Gaussian maximiser, is rejected and tau quartered. Once
+admissible root, not the other one). tau starts at 1e-3/rho and grows by the residual's fall,
+between two- and tenfold per step (switched evolution relaxation), and tenfold once the
+iterate stops moving; a step that makes the residual grow tenfold, or leaves no Gaussian
+maximiser, is rejected and tau quartered. (A first version let the first step grow tau a
+hundredfold, since it measured the fall from an infinite residual: on two problems of the
+family's test split, with rho near 0.1, that jumped into the basin of the HJB's other
+solution.) Once
 tau rho >= 1e10 the iteration is plain policy iteration, and it stops when the update is below
 ``tol`` (relative to max |v|), or when it has fallen below 1e-8 and stopped halving: the
 round-off floor of the grid (condition ~ h^-2).
@@ -272,8 +276,8 @@ def _iterate(m, kind, u, x, boundary, tol, max_iter):
     """Pseudo-transient policy iteration (module docstring): (v, history, converged)."""
     h, K = x[1] - x[0], x.size
     v = np.zeros(K)
-    _hamiltonian(m, kind, u, x, v, h)  # raises if even v = 0 has no Gibbs maximiser
-    tau, res, prev = 1e-3 / m.rho, np.inf, np.inf
+    res = _residual(m, kind, u, x, v, h, boundary)  # raises if v = 0 has no Gibbs maximiser
+    tau, prev = 1e-3 / m.rho, np.inf
     history: list[tuple[float, float]] = []
     for _ in range(max_iter):
         _, _, b, s2, g, _ = _hamiltonian(m, kind, u, x, v, h)
@@ -292,12 +296,20 @@ def _iterate(m, kind, u, x, boundary, tol, max_iter):
             continue
         step = float(np.max(np.abs(v_new - v))) / max(1.0, float(np.max(np.abs(v_new))))
         history.append((step, res_new))
-        tau = min(tau * min(max(res / res_new if res_new > 0 else 100.0, 2.0), 100.0), 1e15 / m.rho)
+        tau = min(tau * _growth(res, res_new, step), 1e15 / m.rho)
         v, res = v_new, res_new
         if tau * m.rho >= 1e10 and (step <= tol or (step > 0.5 * prev and step <= 1e-8)):
             return v, history, True
         prev = step
     return v, history, False
+
+
+def _growth(res: float, res_new: float, step: float) -> float:
+    """The pseudo-time step's growth (switched evolution relaxation): the residual's fall,
+    between 2 and 10, or 10 once the iterate no longer moves (step <= 1e-6)."""
+    if step <= 1e-6:
+        return 10.0
+    return min(max(res / res_new if res_new > 0 else 10.0, 2.0), 10.0)
 
 
 def _as_model(model: Any, u_grid: Any, hamiltonian: str):

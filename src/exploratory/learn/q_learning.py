@@ -178,7 +178,7 @@ def q_learning(
         if k == len(budgets) - 1:  # the final rollout only validates the policy returned
             break
         critic = fit_critic(data, pol, env.lam, env.rho, env.dt, fit, cfg.increment)
-        pol = _improve(pol, critic, cfg, env, data.x[-budget:], fit, ro.steps, events)
+        pol = _improve(pol, critic, cfg, env, data.x[-budget:], fit, visited, ro.steps, events)
         visited.append(pol)
         if progress:
             progress(ro.steps, cfg.steps)
@@ -253,15 +253,59 @@ def _safeguard(fit, pol, visited, rho, steps, events) -> LinearGaussianPolicy:
     return inside[-1]
 
 
-def _improve(pol, critic, cfg, env, states, fit, steps, events) -> LinearGaussianPolicy:
-    """The actor's step, recorded as an event."""
+def _stabilise(fit: DynamicsFit, pol: LinearGaussianPolicy, rho: float):
+    """The mean gain moved down the gradient of the estimated growth rate, by steps doubling
+    from 0.05, until the rate is below rho by two standard errors (None if it never is)."""
+    K0 = pol.mean_gain
+    g0 = fit.growth(pol)
+    grad = np.zeros_like(K0)
+    for idx in np.ndindex(K0.shape):
+        K = K0.copy()
+        K[idx] += 1e-6
+        grad[idx] = (
+            fit.growth(LinearGaussianPolicy(K, pol.mean_offset, pol.covariance)) - g0
+        ) / 1e-6
+    norm = float(np.linalg.norm(grad))
+    if not norm > 0:
+        return None
+    for t in 0.05 * 2.0 ** np.arange(12):
+        cand = LinearGaussianPolicy(K0 - t * grad / norm, pol.mean_offset, pol.covariance)
+        if fit.growth(cand) + 2 * fit.growth_se(cand) < rho:
+            return cand
+    return None
+
+
+def _improve(pol, critic, cfg, env, states, fit, visited, steps, events) -> LinearGaussianPolicy:
+    """The actor's step, recorded as an event; if the critic offers none while no policy so
+    far is confidently admissible, the stabilising step instead.
+
+    Near the admissibility boundary the critic cannot be trusted: the value of order
+    1/(rho - rate) is estimated with the wrong sign as often as not, and q may have no Gibbs
+    maximiser. The gain is then moved down the gradient of the estimated growth rate until the
+    rate is below rho by two standard errors (:func:`_stabilise`), as Kleinman's policy
+    iteration needs a stabilising start.
+    """
     new, a, why = natural_step(
         pol, critic, env.lam, cfg.alpha, states, cfg.max_kl, fit, env.rho, cfg.explore_variance
     )
     if new is pol:
-        kind = "no-gibbs" if why == "no-gibbs" else "refused"
-        events.append(Event(steps, kind, why, pol))
-        return pol
+        confident = any(fit.growth(v) + 2 * fit.growth_se(v) < env.rho for v in visited)
+        stable = None if confident else _stabilise(fit, pol, env.rho)
+        if stable is None:
+            events.append(Event(steps, "no-gibbs" if why == "no-gibbs" else "refused", why, pol))
+            return pol
+        events.append(
+            Event(
+                steps,
+                "stabilise",
+                f"{why}, and no policy so far is confidently admissible (this one's growth rate "
+                f"is estimated at {fit.growth(pol):.3g} +- {fit.growth_se(pol):.2g}, rho = "
+                f"{env.rho:g}): the mean gain moved to {stable.mean_gain.ravel()}, estimated at "
+                f"{fit.growth(stable):.3g} +- {fit.growth_se(stable):.2g}",
+                stable,
+            )
+        )
+        return stable
     if a < cfg.alpha:
         events.append(Event(steps, "halved", f"step {a:g} of {cfg.alpha:g}: {why}", new))
     g = fit.growth(new)

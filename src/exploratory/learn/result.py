@@ -21,6 +21,8 @@ EVENT_KINDS = {
     "escape": "states left the observation box during a round",
     "clipped": "actions were clipped at the environment's action bound during a round",
     "retreat": "the current policy was estimated inadmissible: back to an admissible one",
+    "stabilise": "the critic offered no step and no policy yet was confidently admissible: the "
+    "gain moved to lower the estimated growth rate below rho by two standard errors",
     "estimate": "the policy of a model estimated from the data so far (plug-in)",
     "uncertain": "the policy returned has an estimated growth rate within two standard errors "
     "above rho: the data cannot tell whether it is admissible",
