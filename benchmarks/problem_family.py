@@ -258,6 +258,25 @@ def learn_table(rows: list[dict]) -> list[str]:
     return lines
 
 
+def seed_table(rows: list[dict]) -> list[str]:
+    """The share within 1 % per learner seed: each seed's environment and action noise are the
+    same draws on every problem, so a seed's luck is shared by all of them, and the seeds of a
+    split are its independent samples of that luck."""
+    scalar = _select(rows, kind="scalar", variant="default")
+    seeds = sorted({r["seed"] for r in scalar})
+    head = " | ".join(f"seed {s}, {st // 1000}k" for s in seeds for st in SCALAR_BUDGETS)
+    lines = [f"| learner | {head} |", "|---" * (1 + len(seeds) * len(SCALAR_BUDGETS)) + "|"]
+    for alg in (*LEARNERS, "oracle"):
+        cells = []
+        for s in seeds:
+            for st in SCALAR_BUDGETS:
+                sel = _select(scalar, learner=alg, seed=s, steps=st)
+                k = sum(_good(r, 1e-2) for r in sel)
+                cells.append(f"{k / len(sel):.0%}" if sel else "-")
+        lines.append(f"| {alg} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def ablation_table(rows: list[dict]) -> list[str]:
     lines = ["| setting, steps " + _HEAD, "|---|---|---|---|---|---|"]
     for variant in VARIANTS:
@@ -435,6 +454,10 @@ def _report(data: dict) -> list[str]:
         "## Learning",
         "",
         *learn_table(data["learning"]),
+        "",
+        "### By learner seed (scalar; share of runs within 1 %)",
+        "",
+        *seed_table(data["learning"]),
         "",
         f"### More data: {SCALAR_BUDGETS[1]} against {SCALAR_BUDGETS[0]} steps (scalar)",
         "",

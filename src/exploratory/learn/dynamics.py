@@ -132,8 +132,12 @@ def _drift_gls(F: np.ndarray, y: np.ndarray, W: np.ndarray) -> tuple[np.ndarray,
     normal = normal.reshape(n * p, n * p)
     Wy = np.einsum("kab,kb->ka", W, y)
     rhs = (Wy.T @ F).reshape(n * p)
-    scale = np.max(np.abs(np.diag(normal))) or 1.0
-    cov = np.linalg.inv(normal + 1e-12 * scale * np.eye(n * p))
+    # A ridge relative to each coefficient's own information: one relative to the largest
+    # would bias the weakly identified directions when a few nearly noise-free transitions
+    # (sigma(x, u) ~ 0) carry most of the weight, as with the true noise of multiplicative
+    # models.
+    d = np.diag(normal)
+    cov = np.linalg.inv(normal + np.diag(1e-12 * d + 1e-300))
     return (cov @ rhs).reshape(n, p), cov
 
 
