@@ -43,6 +43,13 @@ SPLIT = {
         "matrix": range(2000, 2020),
         "seeds": (200, 201, 202),
     },
+    # Added, and committed, after the confirm split's run and before the change it prompted
+    # (a guard on the noise fit's reweighting): that change's held-out check.
+    "confirm2": {
+        "scalar": range(3000, 3100),
+        "matrix": range(3000, 3020),
+        "seeds": (300, 301, 302),
+    },
 }
 LEARNERS = {"q-learning": 1.0, "actor-critic": 0.7}  # the actor's step alpha
 #: Settings measured against the defaults on the train split (--ablation): environment and
@@ -62,7 +69,7 @@ RESULTS = Path(__file__).parent / "results"
 
 def split_commit(split: str) -> str:
     """The commit that fixed the split: the one that added this file (train, test), or the one
-    that added the split's entry (confirm)."""
+    that added the split's entry (the confirm splits)."""
     which = ["--diff-filter=A"] if split in ("train", "test") else ["-S", f'"{split}": {{']
     out = subprocess.run(
         ["git", "log", "--format=%H", *which, "--", "benchmarks/problem_family.py"],
