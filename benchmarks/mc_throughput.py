@@ -13,7 +13,9 @@ What is measured (path-steps per second = paths * steps / wall seconds, median o
      uses (numba's Generator.standard_normal, PCG64 ziggurat) on 2 threads; and by NumPy.
 2. A 4-state matrix problem (3 Brownian motions, 2 controls): ours against a NumPy loop.
 3. Time to a standard error of 1e-3 on a policy with no exact value (state-dependent mean and
-   variance): NumPy loop (plain MC), ours plain, ours with antithetic + control variate.
+   variance): NumPy loop (plain MC), ours plain, ours with antithetic + control variate. Each
+   is a real run with the number of paths a pilot run says is needed (at least one block of
+   4096 paths, so a method that needs fewer reports the s.e. it reached with 4096).
 """
 
 from __future__ import annotations
@@ -194,9 +196,9 @@ def main() -> None:
     res: dict = {"paths": P, "steps": S, "dt": dt, "repeats": R, "rates_Mps": {}, "notes": {}}
     p = LQProblem(**ANCHOR)
     pol = solve(p).policy
-    from exploratory.simulate.montecarlo import _scalar_linear_coeffs
+    from exploratory.simulate.plan import scalar_sde_coefficients
 
-    coef = _scalar_linear_coeffs(p, pol)
+    coef = scalar_sde_coefficients(p, pol)
     # warm-up (compilation)
     mc_value(p, pol, 1.0, paths=4096, dt=dt, horizon=10 * dt, seed=0)
     rates = res["rates_Mps"]
@@ -293,31 +295,34 @@ def main() -> None:
         R,
     )
 
-    def to_target(t, se, target=1e-3):
-        return t * (se / target) ** 2
+    def needed(se: float, pilot: int) -> int:
+        """Paths for a standard error of 1e-3, from a pilot's s.e. (at least one block)."""
+        return max(4096, int(math.ceil(pilot * (se / 1e-3) ** 2)))
 
+    n_np, n_pl, n_vr = needed(senp, Pp), needed(rpl.stderr, Pp), needed(rvr.stderr, Pp)
+    t_np, (_, se_np) = timed(lambda: numpy_loop_policy(p, mean_fn, var_fn, 1.0, n_np, Sp, dt, 4), 1)
+    kw = dict(dt=dt, horizon=Sp * dt, seed=4)
+    t_pl, r_pl = timed(lambda: mc_value(p, target, 1.0, paths=n_pl, antithetic=False, **kw), 1)
+    t_vr, r_vr = timed(
+        lambda: mc_value(p, target, 1.0, paths=n_vr, antithetic=True, control_variate="auto", **kw),
+        1,
+    )
     res["time_to_se_1e-3"] = {
         "policy": "N(K x + k + 0.2 sin x, phi (1 + 0.5 tanh x)) on the ANCHORS problem, x0 = 1",
-        "how": "pilot run's seconds * (pilot s.e. / 1e-3)^2: cost per path times paths needed",
-        "pilot_paths": Pp,
-        "paths_needed": {
-            "plain": Pp * (rpl.stderr / 1e-3) ** 2,
-            "antithetic_cv": Pp * (rvr.stderr / 1e-3) ** 2,
+        "how": "a real run with the paths a pilot run of "
+        f"{Pp} paths says are needed for s.e. 1e-3 (at least 4096)",
+        "paths": {"numpy_loop_plain": n_np, "ours_plain": n_pl, "ours_antithetic_cv": n_vr},
+        "stderr": {
+            "numpy_loop_plain": se_np,
+            "ours_plain": r_pl.stderr,
+            "ours_antithetic_cv": r_vr.stderr,
         },
-        "numpy_loop_plain_s": to_target(tnp, senp),
-        "ours_plain_s": to_target(tpl, rpl.stderr),
-        "ours_antithetic_cv_s": to_target(tvr, rvr.stderr),
-        "variance_reduction_factor": rvr.variance_reduction,
-        "estimates": {
-            "numpy": [vnp, senp],
-            "ours_plain": [rpl.value, rpl.stderr],
-            "ours_vr": [rvr.value, rvr.stderr],
-        },
+        "numpy_loop_plain_s": t_np,
+        "ours_plain_s": t_pl,
+        "ours_antithetic_cv_s": t_vr,
+        "variance_reduction_factor": r_vr.variance_reduction,
     }
-    res["time_to_se_1e-3"]["ratio numpy / ours with VR"] = (
-        res["time_to_se_1e-3"]["numpy_loop_plain_s"]
-        / res["time_to_se_1e-3"]["ours_antithetic_cv_s"]
-    )
+    res["time_to_se_1e-3"]["ratio numpy / ours with VR"] = t_np / t_vr
     import scipy
 
     res["machine"] = machine(scipy=scipy.__version__, numba=__import__("numba").__version__)
@@ -356,16 +361,24 @@ def main() -> None:
     tt = res["time_to_se_1e-3"]
     lines += [
         "",
-        f"Time to a standard error of 1e-3, {tt['policy']}:",
+        f"Time to a standard error of 1e-3, {tt['policy']}; {tt['how']}:",
         "",
-        "| method | seconds |",
-        "|---|---|",
-        f"| NumPy loop, plain MC | {tt['numpy_loop_plain_s']:.3g} |",
-        f"| ours, plain MC | {tt['ours_plain_s']:.3g} |",
-        f"| ours, antithetic + control variate | {tt['ours_antithetic_cv_s']:.3g} |",
+        "| method | paths | s.e. reached | seconds |",
+        "|---|---|---|---|",
+    ]
+    for key, label in (
+        ("numpy_loop_plain", "NumPy loop, plain MC"),
+        ("ours_plain", "ours, plain MC"),
+        ("ours_antithetic_cv", "ours, antithetic + control variate"),
+    ):
+        secs = tt[f"{key}_s"]
+        lines.append(f"| {label} | {tt['paths'][key]} | {tt['stderr'][key]:.2e} | {secs:.3g} |")
+    lines += [
         "",
-        f"Ratio NumPy / ours with variance reduction: {tt['ratio numpy / ours with VR']:.0f}x "
-        f"(variance reduction factor {tt['variance_reduction_factor']:.0f}).",
+        f"Ratio of the seconds, NumPy / ours with variance reduction: "
+        f"{tt['ratio numpy / ours with VR']:.0f}x (variance reduction factor "
+        f"{tt['variance_reduction_factor']:.0f}; with it one block of 4096 paths already "
+        "reaches below 1e-3, so this ratio is bounded by the block, not by the estimator).",
     ]
     (out / f"{name}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

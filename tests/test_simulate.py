@@ -360,3 +360,98 @@ def test_mc_value_refuses_an_inadmissible_linear_policy(backend):
     good = DiracPolicy(-0.5, 0.0)
     assert evaluate_policy(p, good).growth_rate == pytest.approx(max(-0.7, -1.3775))
     assert math.isfinite(mc_value(p, good, 1.0, paths=64, dt=0.05, seed=0, backend=backend).value)
+
+
+# -- the run plan, the backend table and the merge: what used to be silent -----------------------
+def _secretly_linear(p: LQProblem) -> GaussianPolicy:
+    """A GaussianPolicy whose mean and variance are those of a linear-Gaussian policy: its
+    value and moments are known exactly, yet it runs through the tabulated backend."""
+    K, k, phi = -0.3, 0.1, 0.4
+    pol = GaussianPolicy(lambda x: K * x + k, lambda x: phi + 0 * x[..., None])
+    from exploratory import LinearGaussianPolicy
+
+    return pol, LinearGaussianPolicy(K, k, phi)
+
+
+def test_truncation_estimate_is_e_of_g_at_T_not_g_of_e():
+    """For a policy without exact value the truncation is estimated as e^{-rho T} E[g(X_T)]/rho
+    (the docstring's formula), with E[g(X_T)] from the same paths; it used g(E[X_T]). At
+    T = 2 X_T is spread, and E[g] - g(E) = q2 Var(X_T) is far from 0: the estimate
+    matches the exact E[g(X_T)] (moment equations), not g(E[X_T])."""
+    p = LQProblem(**P4)
+    pol, lin = _secretly_linear(p)
+    T = 2.0
+    r = mc_value(p, pol, 1.0, paths=40_000, dt=0.01, horizon=T, seed=3, backend="numpy")
+    m1, m2 = evaluate_policy(p, lin).moments(1.0, T)
+    q0, q1, q2 = (
+        float(v) for v in exploratory_sde(p, lin).running(np.array([[0.0], [1.0], [-1.0]]))
+    )
+    q2, q1 = (q1 + q2 - 2 * q0) / 2, (q1 - q2) / 2  # g = q2 x^2 + q1 x + q0 from 3 values
+    exact_g, g_of_mean = q2 * m2 + q1 * m1 + q0, q2 * m1 * m1 + q1 * m1 + q0
+    est = r.truncation_error * p.rho * math.exp(p.rho * r.horizon)
+    spread = abs(exact_g - g_of_mean)
+    assert spread > 0.05 and abs(est - exact_g) < 0.1 * spread
+
+
+def test_auto_control_variate_on_a_problem_without_optimum_is_refused():
+    """control_variate='auto' means the problem's optimal policy; where there is none it must
+    say so, not run without a control variate."""
+    from exploratory import NotSolvableError
+
+    p = LQProblem(A=1.0, B=0.0, C=0.0, D=0.0, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
+    pol = GaussianPolicy(lambda x: 0.1 * x, lambda x: 0.3 + 0 * x[..., None])
+    if not HAVE_NUMBA:
+        pytest.skip("the control variate needs the tabulated (numba) backend")
+    with pytest.raises(NotSolvableError, match="control_variate: 'auto'"):
+        mc_value(p, pol, 0.5, paths=64, dt=0.05, horizon=0.5, seed=0, control_variate="auto")
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the tabulated backend needs numba")
+def test_paths_leaving_the_tables_domain_are_reported_or_refused():
+    """The tabulated backend extrapolates b~, sigma~ and g outside its domain: the share of
+    paths that left it is reported, and more than 0.1 % is refused with the fix."""
+    p = LQProblem(**P4)
+    pol, _ = _secretly_linear(p)
+    r = mc_value(p, pol, 1.0, paths=4096, dt=0.01, horizon=2.0, seed=1)
+    assert r.backend == "scalar-tabulated" and r.outside_domain == 0.0
+    with pytest.raises(ParameterError, match=r"domain: .* of the paths left .* widen it"):
+        mc_value(p, pol, 1.0, paths=4096, dt=0.01, horizon=2.0, seed=1, domain=(0.5, 1.5))
+
+
+def test_block_streams_are_built_on_demand_and_equal_spawn():
+    """A request for 10^15 paths plans in O(1) memory (no SeedSequence per block up front), and
+    block b's generator is exactly that of SeedSequence(seed).spawn(blocks)[b]."""
+    from exploratory.simulate.plan import make_plan
+
+    p = LQProblem(**P4)
+    kw = dict(
+        dt=0.01, horizon=0.1, seed=7, mode="exploratory", scheme="euler", antithetic=True,
+        control_variate=None, entropy="exact", block_size=4096, backend="auto", domain=None,
+        table_points=11,
+    )  # fmt: skip
+    plan = make_plan(p, solve(p).policy, 1.0, paths=10**15, **kw)
+    assert plan.blocks == -(-(10**15) // 4096)
+    small = make_plan(p, solve(p).policy, 1.0, paths=5 * 4096, **kw)
+    kids = np.random.SeedSequence(7).spawn(5)
+    for b in range(5):
+        a = small.block_generator(b).standard_normal(8)
+        assert np.array_equal(a, np.random.default_rng(kids[b]).standard_normal(8))
+    plan.block_generator(10**11).standard_normal(2)  # a far block costs nothing to reach
+
+
+def test_ctrl_c_returns_the_blocks_done():
+    """KeyboardInterrupt (Ctrl-C) during the run stops it and returns the blocks merged so far,
+    marked interrupted, with their honest path count; the same blocks give the same bits as an
+    uninterrupted run of that many paths."""
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+
+    def stop_after_two(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    kw = dict(dt=0.05, horizon=1.0, seed=5, block_size=1000, threads=1)
+    r = mc_value(p, pol, 1.0, paths=10_000, progress=stop_after_two, **kw)
+    assert r.interrupted and r.paths == 2000
+    full = mc_value(p, pol, 1.0, paths=2000, **kw)
+    assert r.value == full.value and r.stderr == full.stderr and not full.interrupted

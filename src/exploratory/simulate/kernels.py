@@ -264,6 +264,7 @@ def scalar_tabulated(
     dt,
     disc,
     lo,
+    hi,
     inv_h,
     btab,
     stab,
@@ -281,11 +282,13 @@ def scalar_tabulated(
     y,
     yc,
     xT,
+    left,
 ):
     """Scalar exploratory SDE with b~, sigma~, g = r~ + lam H tabulated on a uniform grid
     (linear interpolation, linear extrapolation from the end cells). With ``control`` a
     linear-Gaussian control process (coefficients as in :func:`scalar_linear`) is driven by the
-    same normals and its reward is accumulated in ``yc`` (for the control variate)."""
+    same normals and its reward is accumulated in ``yc`` (for the control variate). ``left[i]``
+    is set to 1 if path i leaves [lo, hi] at some step (the tables are then extrapolated)."""
     half = npaths // 2 if antithetic else npaths
     x = np.full(npaths, x0)
     xc = np.full(npaths, x0)
@@ -293,6 +296,7 @@ def scalar_tabulated(
     for i in range(npaths):
         y[i] = 0.0
         yc[i] = 0.0
+        left[i] = 0.0
     sq = np.sqrt(dt)
     w = dt
     for _k in range(steps):
@@ -300,7 +304,10 @@ def scalar_tabulated(
         for i in range(npaths):
             xi = x[i]
             y[i] += w * _interp(gtab, lo, inv_h, xi)
-            x[i] = xi + _interp(btab, lo, inv_h, xi) * dt + _interp(stab, lo, inv_h, xi) * sq * z[i]
+            xn = xi + _interp(btab, lo, inv_h, xi) * dt + _interp(stab, lo, inv_h, xi) * sq * z[i]
+            if xn < lo or xn > hi:
+                left[i] = 1.0
+            x[i] = xn
             if control:
                 xci = xc[i]
                 yc[i] += w * ((q2 * xci + q1) * xci + q0)

@@ -11,19 +11,21 @@ truncated at the horizon T = steps * dt:
 * ``stderr`` and a 95 % confidence interval (antithetic pairs, or control-variate residuals, are
   the independent units);
 * ``truncation_error`` = V - V_T. It is exact for linear-Gaussian and Dirac policies on LQ
-  problems (moment equations). Otherwise it is an *estimate*, e^{-rho T} E[g(X_T)]/rho, which
-  treats the process as stationary after T;
+  problems (moment equations). Otherwise it is an *estimate*, e^{-rho T} E[g(X_T)]/rho, with
+  E[g(X_T)] estimated from the same paths, which treats the process as stationary after T;
 * ``discretisation_bias`` = E[V_hat] - V_T. It is exact for linear-Gaussian and Dirac policies
   on LQ problems, from :func:`~exploratory.evaluate.discrete_value`, and O(dt) in general;
 * ``discrete_exact`` = E[V_hat] itself where it is known. A correct simulator must match it
   within a few standard errors, whatever dt is.
 
 **Seeding and parallelism.** The paths are cut into blocks of ``block_size``. Block b uses the
-generator ``default_rng(SeedSequence(seed).spawn(n_blocks)[b])``, so its draws depend only on
-``seed`` and b. Blocks run on a thread pool (the compiled kernels release the GIL), and their
-statistics are merged in block order with Chan's parallel update. The results are therefore
-identical to the bit for any number of threads. Memory is O(block_size) per thread: only the
-running sums are kept, never the paths.
+generator ``default_rng(SeedSequence(seed).spawn(n_blocks)[b])``, built when the block runs, so
+its draws depend only on ``seed`` and b. Blocks run on a thread pool (the compiled kernels
+release the GIL), at most twice as many in flight as there are threads, and their statistics
+are merged in block order with Chan's parallel update. The results are therefore identical to
+the bit for any number of threads, and memory is O(block_size x threads) whatever the number of
+paths: only the running sums are kept, never the paths. Ctrl-C (KeyboardInterrupt) stops after
+the blocks in flight, and the result holds the blocks done (``interrupted=True``).
 
 **Variance reduction.** ``antithetic=True`` (the default) pairs each path with the one driven by
 the negated normals. ``control_variate`` is a linear-Gaussian policy (``"auto"``: the problem's
@@ -33,11 +35,17 @@ subtracted, with the regression coefficient beta fitted on the same paths. It pa
 policies whose value is not known exactly and which are close to the control, such as an HJB
 policy, a learned policy, or a state-dependent-variance Gaussian.
 
+**Structure.** A run plan (:mod:`.plan`: validated arguments, blocks, streams, the backend and
+its coefficients), a table of backends with one signature (:mod:`.backends`), and the merge of
+the blocks' statistics with the exact references (here).
+
 **Backends.** With the ``fast`` extra (numba), linear-Gaussian and Dirac policies on LQ problems
 run in compiled kernels, in both modes and for scalar and matrix problems. Any other policy on a
 scalar problem runs in exploratory mode through tables of b~, sigma~ and g: ``table_points``
-nodes on ``domain``, linearly interpolated, with the interpolation error reported. Everything
-else, and everything when numba is missing, runs in NumPy (:mod:`.generic`).
+nodes on ``domain``, linearly interpolated, with the interpolation error reported. A path that
+leaves the domain sees the end cells' tables extrapolated linearly; the share of such paths is
+reported (``outside_domain``), and more than 0.1 % is refused with a wider domain as the fix.
+Everything else, and everything when numba is missing, runs in NumPy (:mod:`.generic`).
 """
 
 from __future__ import annotations
@@ -52,29 +60,17 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import NotAdmissibleError, NotSolvableError, ParameterError
-from ..evaluate import discrete_value, evaluate_policy, moment_system
-from ..policy import DiracPolicy, LinearGaussianPolicy, Policy
-from ..problem import ControlledDiffusion, LQProblem
-from . import kernels
-from .generic import exploratory_sde, simulate_block
-from .schemes import get_scheme
+from ..errors import ParameterError
+from ..evaluate import discrete_value
+from ..policy import DiracPolicy, Policy
+from .backends import BACKENDS
+from .generic import exploratory_sde
+from .plan import Model, RunPlan, SeedLike, make_plan, seed_sequence
 
 __all__ = ["MCValue", "mc_value", "seed_sequence"]
 
-Model = LQProblem | ControlledDiffusion
-SeedLike = int | np.random.SeedSequence | np.random.Generator | None
-
-
-def seed_sequence(seed: SeedLike) -> np.random.SeedSequence:
-    """A SeedSequence from an int, a SeedSequence, a Generator (drawn from it) or None."""
-    if isinstance(seed, np.random.SeedSequence):
-        return seed
-    if isinstance(seed, np.random.Generator):
-        return np.random.SeedSequence(seed.integers(0, 2**63, size=4).tolist())
-    if seed is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
-        return np.random.SeedSequence(seed)
-    raise ParameterError("seed", f"must be an int, SeedSequence or Generator, got {seed!r}")
+#: More paths than this outside the tabulated domain are refused (the tables are extrapolated).
+OUTSIDE_LIMIT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -95,7 +91,12 @@ class MCValue:
         terminal_mean_se, terminal_second_se: their standard errors.
         variance_reduction: Var(plain)/Var(control-variate residual), if a control was used.
         interpolation_error: max interpolation error of the tables (tabulated backend).
-        paths, steps, dt, horizon, mode, scheme, antithetic, backend, threads, seconds: the run.
+        outside_domain: the share of paths that left the tables' domain (tabulated backend).
+        paths: the paths simulated (even with antithetic pairs; fewer than asked if
+            interrupted).
+        steps, dt, horizon, mode, scheme, antithetic, backend, threads, seconds: the run.
+        control_variate: whether a control variate was used.
+        interrupted: whether the run was stopped (Ctrl-C) before all blocks were done.
     """
 
     value: float
@@ -124,6 +125,8 @@ class MCValue:
     threads: int
     seconds: float
     control_variate: bool = field(default=False)
+    outside_domain: float | None = field(default=None)
+    interrupted: bool = field(default=False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (``exploratory simulate --json``)."""
@@ -136,46 +139,6 @@ class MCValue:
             return v
 
         return {k: conv(getattr(self, k)) for k in self.__dataclass_fields__}
-
-
-# -- statistics: Chan's parallel merge, in block order -------------------------------------------
-def _block_stats(units: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-    n = units.shape[0]
-    mean = units.mean(axis=0)
-    c = units - mean
-    return n, mean, c.T @ c
-
-
-def _merge(a, b):
-    na, ma, Ma = a
-    nb, mb, Mb = b
-    n = na + nb
-    delta = mb - ma
-    return n, ma + delta * (nb / n), Ma + Mb + np.outer(delta, delta) * (na * nb / n)
-
-
-# -- kernel dispatch ------------------------------------------------------------------------------
-def _scalar_linear_coeffs(problem: LQProblem, policy: Policy) -> tuple[float, ...]:
-    """(a, b, c1, c2, dd, q2, q1, q0) of the exploratory SDE under a linear-Gaussian policy."""
-    if isinstance(policy, DiracPolicy):
-        K, k, var = policy.gain[0, 0], policy.offset[0], 0.0
-    else:
-        K, k, var = policy.mean_gain[0, 0], policy.mean_offset[0], policy.covariance[0, 0]
-    A, B, C, D = (float(getattr(problem, s).reshape(-1)[0]) for s in "ABCD")
-    ell = moment_system(problem, policy).ell
-    return (A + B * K, B * k, C + D * K, D * k, D * D * var, ell[2], ell[1], ell[0])
-
-
-def _lamH(problem: LQProblem, policy: Policy) -> float:
-    if isinstance(policy, DiracPolicy):
-        return 0.0
-    return float(problem.lam * np.asarray(policy._entropy(np.zeros((1, problem.n))))[0])
-
-
-def _policy_lin(policy: Policy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    if isinstance(policy, DiracPolicy):
-        return policy.gain, policy.offset, np.zeros((policy.m, policy.m))
-    return policy.mean_gain, policy.mean_offset, policy.covariance
 
 
 def mc_value(
@@ -223,338 +186,239 @@ def mc_value(
         progress: called as progress(blocks_done, blocks_total).
 
     Raises:
-        ParameterError: for invalid arguments (named).
+        ParameterError: for invalid arguments (named), or more than 0.1 % of the paths
+            outside the tabulated backend's domain.
         NotAdmissibleError: for a linear-Gaussian or Dirac policy on an LQ problem that the
             moment equations show is not admissible (its value is -inf).
+        NotSolvableError: ``control_variate="auto"`` on a problem without an optimum.
     """
     t_start = time.perf_counter()
-    sch = get_scheme(scheme)
-    if mode not in ("exploratory", "sampled"):
-        raise ParameterError("mode", f"must be 'exploratory' or 'sampled', got {mode!r}")
-    if not (isinstance(paths, (int, np.integer)) and paths >= 2):
-        raise ParameterError("paths", f"must be an integer >= 2, got {paths!r}")
-    if not (np.isfinite(dt) and dt > 0):
-        raise ParameterError("dt", f"must be finite and > 0, got {dt!r}")
-    if block_size < 2 or block_size % 2:
-        raise ParameterError("block_size", f"must be an even integer >= 2, got {block_size}")
-    if mode == "sampled" and sch.name != "euler":
-        raise ParameterError("scheme", "the sampled-action mode uses Euler-Maruyama only")
-    if backend not in ("auto", "numba", "numpy"):
-        raise ParameterError("backend", f"must be 'auto', 'numba' or 'numpy', got {backend!r}")
-    if backend == "numba" and not kernels.HAVE_NUMBA:
-        raise ParameterError("backend", "numba is not installed: pip install 'exploratory[fast]'")
-    T = 12.0 / model.rho if horizon is None else float(horizon)
-    if not (np.isfinite(T) and T > 0):
-        raise ParameterError("horizon", f"must be finite and > 0, got {horizon!r}")
-    steps = max(1, int(math.ceil(T / dt - 1e-9)))
-    T = steps * dt
-    n = model.n
-    scalar = getattr(model, "is_scalar", n == 1 and policy.is_scalar)
-    x0a = np.asarray(x0, dtype=float).reshape(-1)
-    if x0a.shape != (n,) or not np.all(np.isfinite(x0a)):
-        raise ParameterError("x0", f"must be a finite state of length {n}, got {x0!r}")
-    if sch.name == "milstein" and n != 1:
-        raise ParameterError("scheme", "Milstein is implemented for scalar states only")
-    paths = int(paths) + (int(paths) % 2 if antithetic else 0)
-    nblocks = -(-paths // block_size)
-    sizes = [block_size] * (nblocks - 1) + [paths - block_size * (nblocks - 1)]
-    if antithetic and sizes[-1] % 2:
-        sizes[-1] += 1
-    children = seed_sequence(seed).spawn(nblocks)
-
-    is_lin = isinstance(model, LQProblem) and isinstance(
-        policy, (LinearGaussianPolicy, DiracPolicy)
+    if threads is not None and not (
+        isinstance(threads, (int, np.integer)) and not isinstance(threads, bool) and threads >= 1
+    ):
+        raise ParameterError("threads", f"must be a positive integer, got {threads!r}")
+    plan = make_plan(
+        model,
+        policy,
+        x0,
+        paths=paths,
+        dt=dt,
+        horizon=horizon,
+        seed=seed,
+        mode=mode,
+        scheme=scheme,
+        antithetic=antithetic,
+        control_variate=control_variate,
+        entropy=entropy,
+        block_size=block_size,
+        backend=backend,
+        domain=domain,
+        table_points=table_points,
     )
-    ev = evaluate_policy(model, policy) if is_lin else None
-    if ev is not None and not ev.admissible:
-        raise NotAdmissibleError(
-            "policy",
-            f"second moments grow at rate {ev.growth_rate:.6g} >= rho = {model.rho:g}, so "
-            "its value is -inf and a Monte Carlo estimate (of the value truncated at T) "
-            "would only measure T",
-            "admissibility conditions (iv)-(v) of Section 4; the moment equations of App. C",
-        )
-    use_numba = backend != "numpy" and kernels.HAVE_NUMBA
-    tabulated = (
-        use_numba and not is_lin and n == 1 and mode == "exploratory" and sch.name == "euler"
-    )
-    if backend == "numba" and not (is_lin or tabulated):
-        raise ParameterError(
-            "backend", "no compiled kernel covers this model/policy/mode; use 'auto'"
-        )
-    kind = "numba" if (use_numba and (is_lin or tabulated)) else "numpy"
-    disc = math.exp(-model.rho * dt)
+    nthreads = max(1, min(int(threads or os.cpu_count() or 1), plan.blocks))
+    stats, blocks, interrupted = run_blocks(plan, nthreads, progress)
+    return summarise(plan, stats, blocks, interrupted, nthreads, time.perf_counter() - t_start)
 
-    # control variate (tabulated scalar backend)
-    control = None
-    if control_variate is not None:
-        if not tabulated:
-            raise ParameterError(
-                "control_variate",
-                "is supported for non-linear policies on scalar problems with the numba backend",
-            )
-        if not isinstance(model, LQProblem):
-            raise ParameterError("control_variate", "needs an LQProblem to define the control")
-        if control_variate == "auto":
-            from ..lq import solve
 
-            try:
-                control = solve(model).policy
-            except NotSolvableError:
-                control = None
-        elif isinstance(control_variate, (LinearGaussianPolicy, DiracPolicy)):
-            control = control_variate
-        else:
-            raise ParameterError(
-                "control_variate", "must be None, 'auto' or a LinearGaussianPolicy"
-            )
+# -- the blocks ---------------------------------------------------------------------------------
+def _block_stats(units: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    n = units.shape[0]
+    mean = units.mean(axis=0)
+    c = units - mean
+    return n, mean, c.T @ c
 
-    interp_err = None
-    if kind == "numba" and tabulated:
-        lo, hi = domain if domain is not None else (min(x0a[0], 0) - 10.0, max(x0a[0], 0) + 10.0)
-        if not (hi > lo):
-            raise ParameterError("domain", f"must be (lo, hi) with hi > lo, got {domain!r}")
-        grid = np.linspace(lo, hi, int(table_points))
-        sde = exploratory_sde(model, policy)
-        xs = grid[:, None]
-        btab = np.ascontiguousarray(sde.drift(xs)[:, 0])
-        stab = np.ascontiguousarray(sde.diffusion(xs)[:, 0, 0])
-        gtab = np.ascontiguousarray(sde.running(xs))
-        mids = 0.5 * (grid[1:] + grid[:-1])[:, None]
-        interp_err = float(
-            max(
-                np.max(np.abs(sde.drift(mids)[:, 0] - 0.5 * (btab[1:] + btab[:-1]))),
-                np.max(np.abs(sde.diffusion(mids)[:, 0, 0] - 0.5 * (stab[1:] + stab[:-1]))),
-                np.max(np.abs(sde.running(mids) - 0.5 * (gtab[1:] + gtab[:-1]))),
-            )
-        )
-        inv_h = 1.0 / (grid[1] - grid[0])
-        cco = _scalar_linear_coeffs(model, control) if control is not None else (0.0,) * 8
 
-    def run_block(b: int):
-        rng = np.random.default_rng(children[b])
-        npb = sizes[b]
-        yc = None
-        if kind == "numba":
-            y = np.empty(npb)
-            if is_lin and scalar:
-                xT = np.empty(npb)
-                if mode == "exploratory":
-                    kernels.scalar_linear(
-                        rng,
-                        npb,
-                        steps,
-                        float(x0a[0]),
-                        dt,
-                        disc,
-                        *_scalar_linear_coeffs(model, policy),
-                        sch.name == "milstein",
-                        antithetic,
-                        y,
-                        xT,
-                    )
-                else:
-                    K, k, S = _policy_lin(policy)
-                    cf = [float(getattr(model, s).reshape(-1)[0]) for s in "ABCDMRNPQ"]
-                    kernels.scalar_sampled(
-                        rng,
-                        npb,
-                        steps,
-                        float(x0a[0]),
-                        dt,
-                        disc,
-                        *cf,
-                        float(K[0, 0]),
-                        float(k[0]),
-                        math.sqrt(S[0, 0]),
-                        _lamH(model, policy),
-                        antithetic,
-                        y,
-                        xT,
-                    )
-                xT = xT[:, None]
-            elif is_lin:
-                xT = np.empty((npb, n))
-                K, k, S = _policy_lin(policy)
-                L = np.linalg.cholesky(S) if np.any(S) else np.zeros_like(S)
-                p = model
-                if mode == "exploratory":
-                    ell = moment_system(p, policy).ell
-                    kernels.matrix_linear(
-                        rng,
-                        npb,
-                        steps,
-                        x0a,
-                        dt,
-                        disc,
-                        p.A + p.B @ K,
-                        p.B @ k,
-                        p.C + p.D @ K,
-                        np.einsum("jab,b->ja", p.D, k),
-                        np.ascontiguousarray(p.D @ L),
-                        ell[1 + n :].reshape(n, n),
-                        ell[1 : 1 + n],
-                        float(ell[0]),
-                        antithetic,
-                        y,
-                        xT,
-                    )
-                else:
-                    kernels.matrix_sampled(
-                        rng,
-                        npb,
-                        steps,
-                        x0a,
-                        dt,
-                        disc,
-                        p.A,
-                        p.B,
-                        p.C,
-                        p.D,
-                        p.M,
-                        p.R,
-                        p.N,
-                        p.P,
-                        p.Q,
-                        K,
-                        k,
-                        L,
-                        _lamH(model, policy),
-                        antithetic,
-                        y,
-                        xT,
-                    )
-            else:
-                xT = np.empty(npb)
-                yc = np.empty(npb)
-                kernels.scalar_tabulated(
-                    rng,
-                    npb,
-                    steps,
-                    float(x0a[0]),
-                    dt,
-                    disc,
-                    lo,
-                    inv_h,
-                    btab,
-                    stab,
-                    gtab,
-                    control is not None,
-                    *cco,
-                    antithetic,
-                    y,
-                    yc,
-                    xT,
-                )
-                xT = xT[:, None]
-                if control is None:
-                    yc = None
-        else:
-            y, xT, _ = simulate_block(
-                model, policy, rng, npb, steps, x0a, dt, sch, mode, antithetic, entropy
-            )
-        cols = [y[:, None]] + ([yc[:, None]] if yc is not None else [])
-        cols += [xT, np.einsum("pi,pj->pij", xT, xT).reshape(npb, n * n)]
-        units = np.concatenate(cols, axis=1)
-        if antithetic:
-            h = npb // 2
-            units = 0.5 * (units[:h] + units[h:])
-        return _block_stats(units)
+def _merge(a, b):
+    """Chan's parallel update of (count, mean, sum of squared deviations)."""
+    na, ma, Ma = a
+    nb, mb, Mb = b
+    n = na + nb
+    delta = mb - ma
+    return n, ma + delta * (nb / n), Ma + Mb + np.outer(delta, delta) * (na * nb / n)
 
-    nthreads = int(threads) if threads else (os.cpu_count() or 1)
-    nthreads = max(1, min(nthreads, nblocks))
-    results: list = [None] * nblocks
-    done = 0
-    if nthreads == 1:
-        for b in range(nblocks):
-            results[b] = run_block(b)
-            done += 1
-            if progress:
-                progress(done, nblocks)
-    else:
-        with ThreadPoolExecutor(max_workers=nthreads) as ex:
-            futs = {ex.submit(run_block, b): b for b in range(nblocks)}
-            from concurrent.futures import as_completed
 
-            for f in as_completed(futs):
-                results[futs[f]] = f.result()
-                done += 1
+def _columns(plan: RunPlan) -> dict[str, slice]:
+    """Where each statistic sits among a block's unit columns."""
+    n, at, out = plan.model.n, 0, {}
+    for name, width, present in (
+        ("reward", 1, True),
+        ("control", 1, plan.control is not None),
+        ("mean", n, True),
+        ("second", n * n, True),
+        ("terminal_running", 1, plan.evaluation is None),
+        ("left", 1, True),
+    ):
+        if present:
+            out[name] = slice(at, at + width)
+            at += width
+    return out
+
+
+def block(plan: RunPlan, b: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """Run block b; its statistics (count, mean, sum of squared deviations) of the units: one
+    per path, or per antithetic pair."""
+    npaths = plan.block_paths(b)
+    y, yc, xT, left = BACKENDS[plan.backend](plan, plan.block_generator(b), npaths)
+    cols = [y[:, None]] + ([yc[:, None]] if yc is not None else [])
+    cols += [xT, np.einsum("pi,pj->pij", xT, xT).reshape(npaths, -1)]
+    if plan.evaluation is None:  # E[g(X_T)] for the truncation estimate
+        cols.append(np.asarray(exploratory_sde(plan.model, plan.policy).running(xT))[:, None])
+    cols.append(np.full((npaths, 1), left / npaths))
+    units = np.concatenate(cols, axis=1)
+    if plan.antithetic:
+        h = npaths // 2
+        units = 0.5 * (units[:h] + units[h:])
+    return _block_stats(units)
+
+
+def run_blocks(plan: RunPlan, threads: int, progress: Callable[[int, int], None] | None):
+    """The merged statistics of the blocks, in block order, the number of blocks merged, and
+    whether Ctrl-C stopped the run (module docstring, "Seeding and parallelism")."""
+    merged, done = None, 0
+    try:
+        if threads == 1:
+            for b in range(plan.blocks):
+                s = block(plan, b)
+                merged, done = (s if merged is None else _merge(merged, s)), done + 1
                 if progress:
-                    progress(done, nblocks)
-    stats = results[0]
-    for r in results[1:]:
-        stats = _merge(stats, r)
-    nu, mean, M2 = stats
-    cov = M2 / max(nu - 1, 1)
+                    progress(done, plan.blocks)
+            return merged, done, False
+        with ThreadPoolExecutor(max_workers=threads) as ex:
+            pending: dict[int, Any] = {}
+            try:
+                while done < plan.blocks:
+                    while len(pending) < 2 * threads and done + len(pending) < plan.blocks:
+                        b = done + len(pending)
+                        pending[b] = ex.submit(block, plan, b)
+                    s = pending.pop(done).result()
+                    merged, done = (s if merged is None else _merge(merged, s)), done + 1
+                    if progress:
+                        progress(done, plan.blocks)
+            finally:
+                for f in pending.values():
+                    f.cancel()
+        return merged, done, False
+    except KeyboardInterrupt:
+        if merged is None:
+            raise
+        return merged, done, True
+
+
+# -- the result -----------------------------------------------------------------------------------
+def summarise(plan: RunPlan, stats, blocks: int, interrupted: bool, threads: int, seconds: float):
+    """The :class:`MCValue` of the merged statistics, with the exact references."""
+    units, mean, M2 = stats
+    cov = M2 / max(units - 1, 1)
     if not np.all(np.isfinite(mean)):
         raise ParameterError(
             "policy",
-            "the simulation diverged (non-finite values): the policy may not be "
-            "admissible, or dt is too large for the scheme's stability",
+            "the simulation diverged (non-finite values): the policy may not be admissible, or "
+            "dt is too large for the scheme's stability",
         )
-
-    value, var = float(mean[0]), float(cov[0, 0])
-    vr = None
-    off = 1
-    if control is not None:
-        off = 2
-        ec = discrete_value(model, control, float(x0a[0]), dt=dt, steps=steps)
-        beta = cov[0, 1] / cov[1, 1] if cov[1, 1] > 0 else 0.0
-        value = float(mean[0] - beta * (mean[1] - ec))
-        resid = float(cov[0, 0] - beta * cov[0, 1])
-        vr = var / resid if resid > 0 else math.inf
-        var = max(resid, 0.0)
-    se = math.sqrt(var / nu)
-
-    exact = disc_exact = trunc = bias = None
-    trunc_exact = False
-    if ev is not None:  # admissible (checked above)
-        xq = float(x0a[0]) if scalar else x0a
-        exact = float(ev.value(xq))
-        vT = float(ev.value(xq, horizon=T))
-        disc_exact = float(
-            discrete_value(model, policy, xq, dt=dt, steps=steps, scheme=sch.name, mode=mode)
-        )
-        trunc, bias, trunc_exact = exact - vT, disc_exact - vT, True
-    if trunc is None:
-        mT = mean[off : off + n]
-        g = exploratory_sde(model, policy).running(mT[None, :])
-        trunc = float(math.exp(-model.rho * T) * g[0] / model.rho)
-
-    tm = mean[off : off + n]
-    tmse = np.sqrt(np.diag(cov)[off : off + n] / nu)
-    ts = mean[off + n :].reshape(n, n)
-    tsse = np.sqrt(np.diag(cov)[off + n :] / nu).reshape(n, n)
-    if scalar:
-        tm, tmse, ts, tsse = float(tm[0]), float(tmse[0]), float(ts[0, 0]), float(tsse[0, 0])
-    objective = (
-        "classical (entropy-free)" if isinstance(policy, DiracPolicy) else "entropy-regularised"
-    )
+    col = _columns(plan)
+    paths = units * (2 if plan.antithetic else 1)
+    outside = None
+    if plan.table is not None:
+        outside = float(mean[col["left"]][0])
+        if outside > OUTSIDE_LIMIT:
+            t = plan.table
+            raise ParameterError(
+                "domain",
+                f"{outside:.2%} of the paths left the tables' domain [{t.lo:g}, {t.hi:g}], where "
+                "b~, sigma~ and g are extrapolated; widen it (domain=(lo, hi))",
+            )
+    value, se, vr = _estimate(plan, mean, cov, units, col)
+    refs = _references(plan, mean, col)
+    terminal = _terminal(plan, mean, cov, units, col)
     return MCValue(
         value=value,
         stderr=se,
         ci=(value - 1.96 * se, value + 1.96 * se),
-        exact=exact,
-        discrete_exact=disc_exact,
-        truncation_error=trunc,
-        truncation_exact=trunc_exact,
-        discretisation_bias=bias,
-        objective=objective,
-        terminal_mean=tm,
-        terminal_mean_se=tmse,
-        terminal_second=ts,
-        terminal_second_se=tsse,
+        **refs,
+        objective=(
+            "classical (entropy-free)"
+            if isinstance(plan.policy, DiracPolicy)
+            else "entropy-regularised"
+        ),
+        **terminal,
         variance_reduction=vr,
-        interpolation_error=interp_err,
-        paths=paths,
-        steps=steps,
-        dt=dt,
-        horizon=T,
-        mode=mode,
-        scheme=sch.name,
-        antithetic=antithetic,
-        backend=kind,
-        threads=nthreads,
-        seconds=time.perf_counter() - t_start,
-        control_variate=control is not None,
+        interpolation_error=None if plan.table is None else plan.table.interpolation_error,
+        paths=int(paths),
+        steps=plan.steps,
+        dt=plan.dt,
+        horizon=plan.horizon,
+        mode=plan.mode,
+        scheme=plan.scheme.name,
+        antithetic=plan.antithetic,
+        backend=plan.backend,
+        threads=threads,
+        seconds=seconds,
+        control_variate=plan.control is not None,
+        outside_domain=outside,
+        interrupted=interrupted,
     )
+
+
+def _estimate(plan: RunPlan, mean, cov, units: int, col) -> tuple[float, float, float | None]:
+    """(value, standard error, variance reduction) of the reward column, with the control
+    variate's exact discrete expectation subtracted when there is one."""
+    r = col["reward"].start
+    value, var, vr = float(mean[r]), float(cov[r, r]), None
+    if plan.control is not None:
+        c = col["control"].start
+        ec = discrete_value(
+            plan.model, plan.control, float(plan.x0[0]), dt=plan.dt, steps=plan.steps
+        )
+        beta = cov[r, c] / cov[c, c] if cov[c, c] > 0 else 0.0
+        value = float(mean[r] - beta * (mean[c] - ec))
+        resid = float(cov[r, r] - beta * cov[r, c])
+        vr = var / resid if resid > 0 else math.inf
+        var = max(resid, 0.0)
+    return value, math.sqrt(var / units), vr
+
+
+def _references(plan: RunPlan, mean, col) -> dict[str, Any]:
+    """The exact value, E[estimate] and the truncation and discretisation errors."""
+    ev = plan.evaluation
+    if ev is None:  # only the truncation is known, as an estimate from E[g(X_T)]
+        gT = float(mean[col["terminal_running"]][0])
+        trunc = math.exp(-plan.model.rho * plan.horizon) * gT / plan.model.rho
+        return dict(
+            exact=None,
+            discrete_exact=None,
+            truncation_error=trunc,
+            truncation_exact=False,
+            discretisation_bias=None,
+        )
+    x = float(plan.x0[0]) if plan.scalar else plan.x0
+    exact = float(ev.value(x))
+    v_T = float(ev.value(x, horizon=plan.horizon))
+    expected = float(
+        discrete_value(
+            plan.model,
+            plan.policy,
+            x,
+            dt=plan.dt,
+            steps=plan.steps,
+            scheme=plan.scheme.name,
+            mode=plan.mode,
+        )
+    )
+    return dict(
+        exact=exact,
+        discrete_exact=expected,
+        truncation_error=exact - v_T,
+        truncation_exact=True,
+        discretisation_bias=expected - v_T,
+    )
+
+
+def _terminal(plan: RunPlan, mean, cov, units: int, col) -> dict[str, Any]:
+    """E[X_T] and E[X_T X_T'] with their standard errors (floats for a scalar problem)."""
+    n = plan.model.n
+    se = np.sqrt(np.diag(cov) / units)
+    m, m_se = mean[col["mean"]], se[col["mean"]]
+    s, s_se = mean[col["second"]].reshape(n, n), se[col["second"]].reshape(n, n)
+    if plan.scalar:
+        m, m_se, s, s_se = float(m[0]), float(m_se[0]), float(s[0, 0]), float(s_se[0, 0])
+    return dict(terminal_mean=m, terminal_mean_se=m_se, terminal_second=s, terminal_second_se=s_se)

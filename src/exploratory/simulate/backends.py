@@ -1,0 +1,193 @@
+"""The backends of :func:`~exploratory.simulate.mc_value`: one function per kind of run, one
+signature for all.
+
+``backend(plan, rng, npaths) -> (y, y_control, x_T, left)``: the discounted reward sums of the
+block's paths (npaths,), those of the control variate's process on the same normals (or None),
+the terminal states (npaths, n), and how many paths left the tabulated backend's domain at some
+step (0 for the others). Every block-independent coefficient comes from the plan
+(:mod:`.plan`), so a block only draws its normals and runs its kernel.
+
+* ``scalar-linear``: a linear-Gaussian or Dirac policy on a scalar LQ problem, exploratory SDE
+  (Euler or Milstein), :func:`.kernels.scalar_linear`;
+* ``scalar-sampled``: the same with the §2 sampled-action construction,
+  :func:`.kernels.scalar_sampled`;
+* ``matrix-linear`` and ``matrix-sampled``: a linear policy on a matrix LQ problem,
+  :func:`.kernels.matrix_linear` and :func:`.kernels.matrix_sampled`;
+* ``scalar-tabulated``: any other policy on a scalar problem, exploratory SDE, Euler, through
+  tables of b~, sigma~ and g, :func:`.kernels.scalar_tabulated`;
+* ``numpy``: everything, without numba or when asked, :func:`.generic.simulate_block`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..evaluate import moment_system
+from ..policy import Policy
+from . import kernels
+from .generic import simulate_block
+
+__all__ = ["BACKENDS", "choose_backend", "coefficients"]
+
+BlockOutput = tuple[np.ndarray, np.ndarray | None, np.ndarray, float]
+
+
+def choose_backend(model, policy: Policy, linear: bool, mode: str, scheme: str, asked: str) -> str:
+    """The backend for the run (the module's table); ``asked`` is ``auto``, ``numba`` or
+    ``numpy``."""
+    use_numba = asked != "numpy" and kernels.HAVE_NUMBA
+    if use_numba and linear:
+        size = "scalar" if model.n == 1 else "matrix"
+        return f"{size}-{'linear' if mode == 'exploratory' else 'sampled'}"
+    if use_numba and model.n == 1 and mode == "exploratory" and scheme == "euler":
+        return "scalar-tabulated"
+    if asked == "numba":
+        raise ParameterError(
+            "backend", "no compiled kernel covers this model/policy/mode; use 'auto'"
+        )
+    return "numpy"
+
+
+def coefficients(name: str, model, policy: Policy) -> tuple:
+    """The block-independent coefficients of backend ``name``."""
+    from .plan import entropy_term, linear_parts, scalar_sde_coefficients
+
+    if name == "scalar-linear":
+        return scalar_sde_coefficients(model, policy)
+    if name == "scalar-sampled":
+        K, k, S = linear_parts(policy)
+        model_coefs = tuple(float(getattr(model, s).reshape(-1)[0]) for s in "ABCDMRNPQ")
+        policy_coefs = (float(K[0, 0]), float(k[0]), float(np.sqrt(S[0, 0])))
+        return (*model_coefs, *policy_coefs, entropy_term(model, policy))
+    if name in ("matrix-linear", "matrix-sampled"):
+        K, k, S = linear_parts(policy)
+        L = np.linalg.cholesky(S) if np.any(S) else np.zeros_like(S)
+        if name == "matrix-sampled":
+            p = model
+            return (p.A, p.B, p.C, p.D, p.M, p.R, p.N, p.P, p.Q, K, k, L, entropy_term(p, policy))
+        n, p = model.n, model
+        ell = moment_system(p, policy).ell
+        return (
+            p.A + p.B @ K,
+            p.B @ k,
+            p.C + p.D @ K,
+            np.einsum("jab,b->ja", p.D, k),
+            np.ascontiguousarray(p.D @ L),
+            ell[1 + n :].reshape(n, n),
+            ell[1 : 1 + n],
+            float(ell[0]),
+        )
+    return ()
+
+
+def _scalar_linear(plan, rng: np.random.Generator, npaths: int) -> BlockOutput:
+    y, xT = np.empty(npaths), np.empty(npaths)
+    kernels.scalar_linear(
+        rng,
+        npaths,
+        plan.steps,
+        float(plan.x0[0]),
+        plan.dt,
+        plan.discount,
+        *plan.coefficients,
+        plan.scheme.name == "milstein",
+        plan.antithetic,
+        y,
+        xT,
+    )
+    return y, None, xT[:, None], 0.0
+
+
+def _scalar_sampled(plan, rng: np.random.Generator, npaths: int) -> BlockOutput:
+    y, xT = np.empty(npaths), np.empty(npaths)
+    kernels.scalar_sampled(
+        rng,
+        npaths,
+        plan.steps,
+        float(plan.x0[0]),
+        plan.dt,
+        plan.discount,
+        *plan.coefficients,
+        plan.antithetic,
+        y,
+        xT,
+    )
+    return y, None, xT[:, None], 0.0
+
+
+def _matrix(kernel: Callable) -> Callable[..., BlockOutput]:
+    def run(plan, rng: np.random.Generator, npaths: int) -> BlockOutput:
+        y, xT = np.empty(npaths), np.empty((npaths, plan.model.n))
+        kernel(
+            rng,
+            npaths,
+            plan.steps,
+            plan.x0,
+            plan.dt,
+            plan.discount,
+            *plan.coefficients,
+            plan.antithetic,
+            y,
+            xT,
+        )
+        return y, None, xT, 0.0
+
+    return run
+
+
+def _scalar_tabulated(plan, rng: np.random.Generator, npaths: int) -> BlockOutput:
+    y, yc, xT, left = (np.empty(npaths) for _ in range(4))
+    t = plan.table
+    kernels.scalar_tabulated(
+        rng,
+        npaths,
+        plan.steps,
+        float(plan.x0[0]),
+        plan.dt,
+        plan.discount,
+        t.lo,
+        t.hi,
+        t.inv_h,
+        t.drift,
+        t.diffusion,
+        t.running,
+        plan.control is not None,
+        *plan.control_coefficients,
+        plan.antithetic,
+        y,
+        yc,
+        xT,
+        left,
+    )
+    return y, (yc if plan.control is not None else None), xT[:, None], float(np.sum(left))
+
+
+def _numpy(plan, rng: np.random.Generator, npaths: int) -> BlockOutput:
+    y, xT, _ = simulate_block(
+        plan.model,
+        plan.policy,
+        rng,
+        npaths,
+        plan.steps,
+        plan.x0,
+        plan.dt,
+        plan.scheme,
+        plan.mode,
+        plan.antithetic,
+        plan.entropy,
+    )
+    return y, None, xT, 0.0
+
+
+#: The backends by name (the module's table).
+BACKENDS: dict[str, Callable[..., BlockOutput]] = {
+    "scalar-linear": _scalar_linear,
+    "scalar-sampled": _scalar_sampled,
+    "matrix-linear": _matrix(kernels.matrix_linear),
+    "matrix-sampled": _matrix(kernels.matrix_sampled),
+    "scalar-tabulated": _scalar_tabulated,
+    "numpy": _numpy,
+}

@@ -1,0 +1,308 @@
+"""The run plan of a Monte Carlo estimate: validated arguments, blocks, random streams, backend.
+
+:func:`make_plan` checks every argument of :func:`~exploratory.simulate.mc_value` once, chooses
+the backend (:mod:`.backends`) and computes everything a block needs that does not depend on
+the block: the coefficients of a linear policy's SDE, the tables of the tabulated backend, the
+control variate's. A block then only draws its normals and runs its kernel.
+
+**Streams.** Block b draws from ``default_rng(child_b)``, where child_b is the b-th child of
+``SeedSequence(seed)``: the same generator ``SeedSequence(seed).spawn(blocks)[b]`` would give,
+built on demand, so that memory does not grow with the number of blocks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import NotAdmissibleError, NotSolvableError, ParameterError
+from ..evaluate import PolicyEvaluation, evaluate_policy, moment_system
+from ..policy import DiracPolicy, LinearGaussianPolicy, Policy
+from ..problem import ControlledDiffusion, LQProblem
+from . import kernels
+from .generic import exploratory_sde
+from .schemes import Scheme, get_scheme
+
+__all__ = ["RunPlan", "Table", "make_plan", "seed_sequence", "linear_parts"]
+
+Model = LQProblem | ControlledDiffusion
+SeedLike = int | np.random.SeedSequence | np.random.Generator | None
+_ADMISSIBILITY = "admissibility conditions (iv)-(v) of Section 4; the moment equations of App. C"
+
+
+def seed_sequence(seed: SeedLike) -> np.random.SeedSequence:
+    """A SeedSequence from an int, a SeedSequence, a Generator (drawn from it) or None."""
+    if isinstance(seed, np.random.SeedSequence):
+        return seed
+    if isinstance(seed, np.random.Generator):
+        return np.random.SeedSequence(seed.integers(0, 2**63, size=4).tolist())
+    if seed is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
+        if seed is not None and seed < 0:
+            raise ParameterError("seed", f"must be a non-negative integer, got {seed!r}")
+        return np.random.SeedSequence(seed)
+    raise ParameterError("seed", f"must be an int, SeedSequence or Generator, got {seed!r}")
+
+
+def linear_parts(policy: Policy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean gain K, mean offset k, covariance Sigma) of a linear-Gaussian or Dirac policy."""
+    if isinstance(policy, DiracPolicy):
+        return policy.gain, policy.offset, np.zeros((policy.m, policy.m))
+    return policy.mean_gain, policy.mean_offset, policy.covariance
+
+
+def entropy_term(problem: LQProblem, policy: Policy) -> float:
+    """lam H(pi) of a linear-Gaussian policy (constant in x); 0 for a Dirac policy."""
+    if isinstance(policy, DiracPolicy):
+        return 0.0
+    return float(problem.lam * np.asarray(policy._entropy(np.zeros((1, problem.n))))[0])
+
+
+def scalar_sde_coefficients(problem: LQProblem, policy: Policy) -> tuple[float, ...]:
+    """(a, b, c1, c2, dd, q2, q1, q0) of the scalar exploratory SDE under a linear policy:
+    dX = (aX + b)dt + sqrt((c1 X + c2)^2 + dd) dW and g = q2 X^2 + q1 X + q0."""
+    K, k, var = (float(np.ravel(a)[0]) for a in linear_parts(policy))
+    A, B, C, D = (float(getattr(problem, s).reshape(-1)[0]) for s in "ABCD")
+    ell = moment_system(problem, policy).ell
+    return (A + B * K, B * k, C + D * K, D * k, D * D * var, ell[2], ell[1], ell[0])
+
+
+@dataclass(frozen=True)
+class Table:
+    """b~, sigma~ and g tabulated on a uniform grid (the tabulated backend).
+
+    Attributes:
+        lo, hi: the domain; inv_h: 1 / the grid step.
+        drift, diffusion, running: the tables.
+        interpolation_error: the largest error of linear interpolation at the cell midpoints.
+    """
+
+    lo: float
+    hi: float
+    inv_h: float
+    drift: np.ndarray
+    diffusion: np.ndarray
+    running: np.ndarray
+    interpolation_error: float
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Everything fixed before the first block runs (module docstring).
+
+    Attributes:
+        model, policy: what is simulated; x0: the initial state, shape (n,).
+        scalar: results as floats (a scalar problem).
+        paths, steps, dt, horizon: the run; horizon = steps * dt.
+        mode, scheme, antithetic, entropy: as the arguments of ``mc_value``.
+        block_size, blocks, root: the blocks and the root of their streams.
+        backend: the key of the backend in :data:`.backends.BACKENDS`.
+        evaluation: the exact evaluation of a linear policy on an LQ problem (else None).
+        control: the control-variate policy, or None.
+        table: the tables of the tabulated backend, or None.
+        coefficients: the backend's block-independent coefficients.
+        control_coefficients: the control's scalar SDE coefficients (tabulated backend).
+    """
+
+    model: Model
+    policy: Policy
+    x0: np.ndarray
+    scalar: bool
+    paths: int
+    steps: int
+    dt: float
+    horizon: float
+    mode: str
+    scheme: Scheme
+    antithetic: bool
+    entropy: str
+    block_size: int
+    blocks: int
+    root: np.random.SeedSequence
+    backend: str
+    evaluation: PolicyEvaluation | None
+    control: Policy | None
+    table: Table | None
+    coefficients: tuple
+    control_coefficients: tuple
+
+    @property
+    def discount(self) -> float:
+        """e^{-rho dt}, the per-step discount factor."""
+        return math.exp(-self.model.rho * self.dt)
+
+    def block_paths(self, b: int) -> int:
+        """The number of paths of block b (the last block holds the rest, kept even)."""
+        if b < self.blocks - 1:
+            return self.block_size
+        rest = self.paths - self.block_size * (self.blocks - 1)
+        return rest + (rest % 2 if self.antithetic else 0)
+
+    def block_generator(self, b: int) -> np.random.Generator:
+        """The generator of block b: that of ``SeedSequence(seed).spawn(blocks)[b]``."""
+        r = self.root
+        child = np.random.SeedSequence(
+            r.entropy, spawn_key=(*r.spawn_key, b), pool_size=r.pool_size
+        )
+        return np.random.default_rng(child)
+
+
+def _check_run(paths: Any, dt: Any, block_size: Any, mode: str, backend: str) -> None:
+    if mode not in ("exploratory", "sampled"):
+        raise ParameterError("mode", f"must be 'exploratory' or 'sampled', got {mode!r}")
+    if not (isinstance(paths, (int, np.integer)) and not isinstance(paths, bool) and paths >= 2):
+        raise ParameterError("paths", f"must be an integer >= 2, got {paths!r}")
+    if not (isinstance(dt, (int, float, np.floating)) and np.isfinite(dt) and dt > 0):
+        raise ParameterError("dt", f"must be finite and > 0, got {dt!r}")
+    if not (isinstance(block_size, (int, np.integer)) and block_size >= 2 and block_size % 2 == 0):
+        raise ParameterError("block_size", f"must be an even integer >= 2, got {block_size!r}")
+    if backend not in ("auto", "numba", "numpy"):
+        raise ParameterError("backend", f"must be 'auto', 'numba' or 'numpy', got {backend!r}")
+    if backend == "numba" and not kernels.HAVE_NUMBA:
+        raise ParameterError("backend", "numba is not installed: pip install 'exploratory[fast]'")
+
+
+def _steps(model: Model, dt: float, horizon: Any) -> tuple[int, float]:
+    """(steps, horizon) with horizon = steps * dt; the default horizon is 12 / rho."""
+    T = 12.0 / model.rho if horizon is None else horizon
+    if not (isinstance(T, (int, float, np.floating)) and np.isfinite(T) and T > 0):
+        raise ParameterError("horizon", f"must be finite and > 0, got {horizon!r}")
+    steps = max(1, int(math.ceil(float(T) / dt - 1e-9)))
+    return steps, steps * dt
+
+
+def _evaluation(model: Model, policy: Policy) -> PolicyEvaluation | None:
+    """The exact evaluation of a linear policy on an LQ problem; refuses an inadmissible one."""
+    if not (
+        isinstance(model, LQProblem) and isinstance(policy, (LinearGaussianPolicy, DiracPolicy))
+    ):
+        return None
+    ev = evaluate_policy(model, policy)
+    if not ev.admissible:
+        raise NotAdmissibleError(
+            "policy",
+            f"second moments grow at rate {ev.growth_rate:.6g} >= rho = {model.rho:g}, so its "
+            "value is -inf and a Monte Carlo estimate (of the value truncated at T) would only "
+            "measure T",
+            _ADMISSIBILITY,
+        )
+    return ev
+
+
+def _control(control_variate: Any, model: Model, tabulated: bool) -> Policy | None:
+    """The control-variate policy (``"auto"``: the problem's optimum)."""
+    if control_variate is None:
+        return None
+    if not tabulated:
+        raise ParameterError(
+            "control_variate",
+            "is supported for non-linear policies on scalar problems with the numba backend",
+        )
+    if not isinstance(model, LQProblem):
+        raise ParameterError("control_variate", "needs an LQProblem to define the control")
+    if control_variate == "auto":
+        from ..lq import solve
+
+        try:
+            return solve(model).policy
+        except NotSolvableError as e:
+            raise NotSolvableError(
+                "control_variate",
+                f"'auto' uses the problem's optimal policy, and the problem has none ({e}); "
+                "pass a LinearGaussianPolicy as the control, or None",
+                "Theorem 4",
+            ) from None
+    if isinstance(control_variate, (LinearGaussianPolicy, DiracPolicy)):
+        return control_variate
+    raise ParameterError("control_variate", "must be None, 'auto' or a LinearGaussianPolicy")
+
+
+def _table(model: Model, policy: Policy, x0: float, domain: Any, points: int) -> Table:
+    """The tabulated backend's tables on ``domain`` (default: 10 around x0 and 0)."""
+    lo, hi = domain if domain is not None else (min(x0, 0.0) - 10.0, max(x0, 0.0) + 10.0)
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo and lo <= x0 <= hi):
+        raise ParameterError(
+            "domain", f"must be (lo, hi) with lo <= x0 <= hi, got {domain!r} and x0 = {x0:g}"
+        )
+    if not (isinstance(points, (int, np.integer)) and points >= 3):
+        raise ParameterError("table_points", f"must be an integer >= 3, got {points!r}")
+    grid = np.linspace(lo, hi, int(points))
+    sde = exploratory_sde(model, policy)
+    tabs = [sde.drift(grid[:, None])[:, 0], sde.diffusion(grid[:, None])[:, 0, 0]]
+    tabs.append(sde.running(grid[:, None]))
+    mids = 0.5 * (grid[1:] + grid[:-1])[:, None]
+    exact = [sde.drift(mids)[:, 0], sde.diffusion(mids)[:, 0, 0], sde.running(mids)]
+    err = max(float(np.max(np.abs(e - 0.5 * (t[1:] + t[:-1])))) for e, t in zip(exact, tabs))
+    tabs = [np.ascontiguousarray(t) for t in tabs]
+    return Table(float(lo), float(hi), 1.0 / (grid[1] - grid[0]), *tabs, err)
+
+
+def make_plan(
+    model: Model,
+    policy: Policy,
+    x0: Any,
+    *,
+    paths: int,
+    dt: float,
+    horizon: float | None,
+    seed: SeedLike,
+    mode: str,
+    scheme: str,
+    antithetic: bool,
+    control_variate: Any,
+    entropy: str,
+    block_size: int,
+    backend: str,
+    domain: tuple[float, float] | None,
+    table_points: int,
+) -> RunPlan:
+    """Validate the arguments of :func:`~exploratory.simulate.mc_value` and plan the run."""
+    from .backends import choose_backend, coefficients
+
+    sch = get_scheme(scheme)
+    _check_run(paths, dt, block_size, mode, backend)
+    if mode == "sampled" and sch.name != "euler":
+        raise ParameterError("scheme", "the sampled-action mode uses Euler-Maruyama only")
+    steps, T = _steps(model, float(dt), horizon)
+    n = model.n
+    x0a = np.asarray(x0, dtype=float).reshape(-1)
+    if x0a.shape != (n,) or not np.all(np.isfinite(x0a)):
+        raise ParameterError("x0", f"must be a finite state of length {n}, got {x0!r}")
+    if sch.name == "milstein" and n != 1:
+        raise ParameterError("scheme", "Milstein is implemented for scalar states only")
+    if entropy not in ("exact", "sampled"):
+        raise ParameterError("entropy", f"must be 'exact' or 'sampled', got {entropy!r}")
+    evaluation = _evaluation(model, policy)
+    name = choose_backend(model, policy, evaluation is not None, mode, sch.name, backend)
+    control = _control(control_variate, model, name == "scalar-tabulated")
+    table = None
+    if name == "scalar-tabulated":
+        table = _table(model, policy, float(x0a[0]), domain, table_points)
+    paths = int(paths) + (int(paths) % 2 if antithetic else 0)
+    return RunPlan(
+        model=model,
+        policy=policy,
+        x0=x0a,
+        scalar=bool(getattr(model, "is_scalar", n == 1 and policy.is_scalar)),
+        paths=paths,
+        steps=steps,
+        dt=float(dt),
+        horizon=T,
+        mode=mode,
+        scheme=sch,
+        antithetic=bool(antithetic),
+        entropy=entropy,
+        block_size=int(block_size),
+        blocks=-(-paths // int(block_size)),
+        root=seed_sequence(seed),
+        backend=name,
+        evaluation=evaluation,
+        control=control,
+        table=table,
+        coefficients=coefficients(name, model, policy),
+        control_coefficients=(
+            scalar_sde_coefficients(model, control) if control is not None else (0.0,) * 8
+        ),
+    )
