@@ -290,7 +290,18 @@ def test_a_solution_with_an_inadmissible_policy_is_refused(monkeypatch):
     other = [r for r in k2_roots(p) if not r.admissible][0]
     assert other.N_eff > 0  # so its Gibbs policy exists: only admissibility rules it out
     monkeypatch.setattr(
-        H, "_iterate", lambda m, kind, u, x, *a: (0.5 * other.k2 * x**2, [(0.0, 0.0)], True)
+        H, "_iterate", lambda m, kind, u, x, *a: (0.5 * other.k2 * x**2, [(0.0, 0.0)], "converged")
     )
     with pytest.raises(NotSolvableError, match="not admissible"):
         solve_hjb(p, domain=(-4, 4), points=401)
+
+
+def test_a_stall_above_the_tol_asked_is_not_called_converged():
+    """With tol = 1e-15 the update cannot fall that low on a fine grid (round-off in v'' grows
+    like h^-2): the solver stops at that floor and says so (stalled), instead of reporting
+    converged = True, as it did. Without a tol, the floor is as far as the grid allows, and
+    reaching it is convergence."""
+    sol = solve_hjb(MANUFACTURED, domain=(-6, 6), points=6401, tol=1e-15)
+    assert sol.stalled and not sol.converged
+    default = solve_hjb(MANUFACTURED, domain=(-6, 6), points=6401)
+    assert default.converged and not default.stalled

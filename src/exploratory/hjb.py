@@ -111,8 +111,11 @@ class HJBSolution:
             central (and one-sided end) differences for v', v''.
         iterations: policy-iteration steps.
         history: (update size, residual) after each step.
-        converged: whether the update fell below ``tol`` (or stalled at the round-off
-            floor) once the iteration was plain policy iteration.
+        converged: whether the update fell below ``tol`` once the iteration was plain policy
+            iteration.
+        stalled: whether it stopped instead at the round-off floor of the grid (the update
+            below 1e-8 and no longer halving), above an explicit ``tol``; such a solution is
+            returned, and ``require_convergence`` accepts it, but it is not ``converged``.
         max_peclet: the largest cell Peclet number |b~| h / sigma~^2 (central differences
             stay second order whatever it is).
         boundary: the end condition used, ``"quadratic"`` or ``"equation"``.
@@ -130,6 +133,7 @@ class HJBSolution:
     iterations: int
     history: tuple[tuple[float, float], ...]
     converged: bool
+    stalled: bool
     max_peclet: float
     boundary: str
 
@@ -273,7 +277,9 @@ def _residual(m, kind, u, x, v, h, boundary: str) -> float:
 
 
 def _iterate(m, kind, u, x, boundary, tol, max_iter):
-    """Pseudo-transient policy iteration (module docstring): (v, history, converged)."""
+    """Pseudo-transient policy iteration (module docstring): (v, history, status), the status
+    ``"converged"`` (update <= tol), ``"stalled"`` (at the round-off floor, above tol) or
+    ``"not converged"``."""
     h, K = x[1] - x[0], x.size
     v = np.zeros(K)
     res = _residual(m, kind, u, x, v, h, boundary)  # raises if v = 0 has no Gibbs maximiser
@@ -298,10 +304,13 @@ def _iterate(m, kind, u, x, boundary, tol, max_iter):
         history.append((step, res_new))
         tau = min(tau * _growth(res, res_new, step), 1e15 / m.rho)
         v, res = v_new, res_new
-        if tau * m.rho >= 1e10 and (step <= tol or (step > 0.5 * prev and step <= 1e-8)):
-            return v, history, True
+        if tau * m.rho >= 1e10 and step <= (1e-10 if tol is None else tol):
+            return v, history, "converged"
+        if tau * m.rho >= 1e10 and step > 0.5 * prev and step <= 1e-8:
+            # the round-off floor: as far as the grid allows, unless a finer tol was asked
+            return v, history, "converged" if tol is None else "stalled"
         prev = step
-    return v, history, False
+    return v, history, "not converged"
 
 
 def _growth(res: float, res_new: float, step: float) -> float:
@@ -353,7 +362,7 @@ def solve_hjb(
     u_grid: Any = None,
     hamiltonian: str = "auto",
     boundary: str = "auto",
-    tol: float = 1e-10,
+    tol: float | None = None,
     max_iter: int = 200,
     require_convergence: bool = True,
 ) -> HJBSolution:
@@ -371,7 +380,8 @@ def solve_hjb(
         boundary: ``"quadratic"`` (v quadratic far out), ``"equation"`` (the HJB equation at
             the end nodes), or ``"auto"``: quadratic for an :class:`LQProblem`, else equation.
         tol: stop when max |v_new - v| <= tol * max(1, max |v|), once the pseudo-time step has
-            grown to plain policy iteration.
+            grown to plain policy iteration. Default: 1e-10, or the round-off floor of the
+            grid if that is reached first; an explicit tol below the floor ends ``stalled``.
         max_iter: at most this many steps.
         require_convergence: raise if the iteration has not converged (otherwise return the
             last iterate with ``converged=False``).
@@ -396,12 +406,12 @@ def solve_hjb(
     if not isinstance(K, (int, np.integer)) or isinstance(K, bool) or K < 5:
         raise ParameterError("points", f"must be an integer >= 5, got {points!r}")
     x = np.linspace(lo, hi, int(K))
-    v, history, converged = _iterate(m, kind, u, x, boundary, tol, max_iter)
-    if not converged and require_convergence:
+    v, history, status = _iterate(m, kind, u, x, boundary, tol, max_iter)
+    if status == "not converged" and require_convergence:
         raise NotSolvableError(
             "policy iteration", _no_convergence(history, boundary, max_iter), _REF
         )
-    sol = _solution(m, kind, u, x, v, history, converged, boundary)
+    sol = _solution(m, kind, u, x, v, history, status, boundary)
     if isinstance(model, LQProblem):
         _require_admissible(model, sol)
     return sol
@@ -491,7 +501,7 @@ def default_domain(
     return float(min(m0 - L, -4.0)), float(max(m0 + L, 4.0))
 
 
-def _solution(m, kind, u, x, v, history, converged, boundary) -> HJBSolution:
+def _solution(m, kind, u, x, v, history, status: str, boundary: str) -> HJBSolution:
     h = x[1] - x[0]
     dv, d2v = _derivatives(v, h)
     mean, var, b, s2, _, _ = _hamiltonian(m, kind, u, x, v, h)
@@ -519,7 +529,8 @@ def _solution(m, kind, u, x, v, history, converged, boundary) -> HJBSolution:
         residual=history[-1][1] if history else float("nan"),
         iterations=len(history),
         history=tuple(history),
-        converged=converged,
+        converged=status == "converged",
+        stalled=status == "stalled",
         max_peclet=float(np.max(np.abs(b) * h / np.maximum(s2, 1e-300))),
         boundary=boundary,
     )
