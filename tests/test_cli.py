@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from exploratory import LinearGaussianPolicy, LQProblem, solve
-from exploratory.cli import DEMO_PROBLEM, main
+from exploratory.cli import main
+from exploratory.examples import DEMO as DEMO_PROBLEM
 
 
 def run(capsys, *argv):
@@ -391,3 +392,32 @@ def test_learn_sac_without_the_extra_exits_2(tmp_path, capsys):
     _, cfg = _learning_config(tmp_path, "P1")
     code, _, err = run(capsys, "learn", "--config", cfg, "--steps", "1000", "--algorithm", "sac")
     assert code == 2 and "pip install 'exploratory[sac]'" in err and err.count("\n") == 1
+
+
+def test_negative_numbers_in_scientific_notation_are_values(tmp_path, capsys):
+    """`--A -5e-1` used to be read as an option ("expected one argument"), and `--domain -1e1
+    1e1` had no workaround."""
+    flags = [f"--{k}={v}" for k, v in DEMO_PROBLEM.items() if k != "A"]
+    code, out, err = run(capsys, "solve", *flags, "--A", "-5e-1", "--json")
+    assert code == 0, err
+    assert json.loads(out)["k2"] == pytest.approx(solve(LQProblem.from_dict(DEMO_PROBLEM)).k2)
+    cfg = tmp_path / "p.json"
+    cfg.write_text(json.dumps(DEMO_PROBLEM))
+    code, out, err = run(capsys, "hjb", "--config", str(cfg), "--domain", "-1e1", "1e1", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["x"][0] == -10.0 and d["x"][-1] == 10.0
+
+
+def test_version_module_entry_and_every_option_documented():
+    out = subprocess.run(
+        [sys.executable, "-m", "exploratory", "--version"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and out.stdout.startswith("exploratory ")
+    from exploratory.cli import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices
+    for name, parser in sub.items():
+        for action in parser._actions:
+            if action.option_strings and action.dest != "help":
+                assert action.help, f"{name} {action.option_strings[0]} has no help"

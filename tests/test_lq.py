@@ -17,6 +17,7 @@ from exploratory import (
     LinearGaussianPolicy,
     LQProblem,
     NotSolvableError,
+    ParameterError,
     classical_from_exploratory,
     evaluate_policy,
     exploratory_from_classical,
@@ -215,7 +216,9 @@ def test_variance_below_lam_over_N_when_D_nonzero(scalar_problem):
 def test_variance_not_monotone_in_D_under_theorem_4_hypotheses():
     """The seed: "the greater D is, the smaller the exploration variance". False in general:
     here every hypothesis of Theorem 4 holds, yet the variance rises from D = 0.5 to 0.7."""
-    kw = dict(A=0.25, B=-0.4, C=0.75, M=0.1, R=0.17, N=0.55, P=0.0, Q=0.0, rho=1.15, lam=0.1)
+    from exploratory.examples import COUNTEREXAMPLE
+
+    kw = dict(COUNTEREXAMPLE)
     sols = [solve(LQProblem(**kw, D=D)) for D in (0.5, 0.6, 0.7)]
     assert all(s.conditions.all_hold and s.k2 < 0 for s in sols)
     var = [s.policy.cov(0.0) for s in sols]
@@ -405,3 +408,13 @@ def test_riccati_refusal_is_genuine_loss_of_stabilisability():
     assert np.all(np.diff(sizes) > 0) and sizes[-1] > 5 * sizes[0]
     with pytest.raises(NotSolvableError, match="Riccati"):
         solve(scaled(1.3))
+
+
+def test_a_wrongly_shaped_initial_gain_is_a_parameter_error():
+    """A gain of the wrong shape is bad input (ParameterError, exit 2 from the CLI), not a
+    problem without solution (NotSolvableError), which it used to be reported as."""
+    p = LQProblem.random(2, 1, 1, seed=0)
+    with pytest.raises(ParameterError, match=r"initial_gain: must be a finite \(1, 2\) matrix"):
+        solve(p, initial_gain=np.zeros((2, 2)))
+    with pytest.raises(ParameterError, match="initial_gain"):
+        solve(p, initial_gain=[[np.nan, 0.0]])

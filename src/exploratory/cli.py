@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,8 +23,6 @@ from .examples import DEMO
 from .lq import ExploratorySolution, solve
 from .policy import LinearGaussianPolicy, Policy
 from .problem import LQ_KEYS, LQProblem
-
-DEMO_PROBLEM = DEMO  # the demo's built-in problem (exploratory.examples.DEMO)
 
 
 class UsageError(Exception):
@@ -81,7 +80,7 @@ def _add_problem_args(sp: argparse.ArgumentParser) -> None:
     )
     g = sp.add_argument_group("scalar coefficients (override the file's values)")
     for k in LQ_KEYS:
-        g.add_argument(f"--{k}", dest=f"coef_{k}", type=float, metavar="X")
+        g.add_argument(f"--{k}", dest=f"coef_{k}", type=float, metavar="X", help=f"the scalar {k}")
 
 
 def _fmt(v: Any) -> str:
@@ -142,7 +141,7 @@ def _demo_states(p: LQProblem) -> np.ndarray:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    p = problem_from_args(args, DEMO_PROBLEM)
+    p = problem_from_args(args, DEMO)
     if not p.is_scalar:
         raise UsageError(
             "demo: the report is built for scalar problems; use `solve` for matrix ones"
@@ -538,42 +537,63 @@ def _add_learner_options(lp: argparse.ArgumentParser) -> None:
         g.add_argument(
             f"--{name.replace('_', '-')}",
             dest=f"learner_{name}",
-            default=None,
+            default=argparse.SUPPRESS,  # absent unless given; the default is the config's
             help=f"{text} (default: {default})",
             **kw,
         )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="exploratory",
-        description="Exploratory (entropy-regularised) stochastic control: solve, check, demo.",
-    )
-    sub = ap.add_subparsers(dest="command", required=True)
-    sp = sub.add_parser("solve", help="solve an LQ problem in closed form (Theorems 2, 4, 7, 8)")
+# argparse reads "-5e-1" as an option; a number in scientific notation is a value here
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+def _parser(parent: Any, name: str | None = None, **kw: Any) -> argparse.ArgumentParser:
+    kw.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(**kw) if parent is None else parent.add_parser(name, **kw)
+    p._negative_number_matcher = _NEGATIVE_NUMBER  # type: ignore[attr-defined]
+    return p
+
+
+def _solve_parser(sub: Any) -> None:
+    sp = _parser(sub, "solve", help="solve an LQ problem in closed form (Theorems 2, 4, 7, 8)")
     _add_problem_args(sp)
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.set_defaults(func=cmd_solve)
-    mp = sub.add_parser("simulate", help="Monte Carlo value of a policy, with error bars")
+
+
+def _simulate_parser(sub: Any) -> None:
+    mp = _parser(sub, "simulate", help="Monte Carlo value of a policy, with error bars")
     _add_problem_args(mp)
     mp.add_argument("--x0", required=True, help="initial state (comma-separated for n > 1)")
-    mp.add_argument("--paths", type=int, default=100_000)
-    mp.add_argument("--dt", type=float, default=0.01)
-    mp.add_argument("--horizon", type=float, default=None, help="truncation horizon (12/rho)")
-    mp.add_argument("--seed", type=int, default=0)
+    mp.add_argument("--paths", type=int, default=100_000, help="Monte Carlo paths")
+    mp.add_argument("--dt", type=float, default=0.01, help="time step")
+    mp.add_argument(
+        "--horizon", type=float, default=None, help="truncation horizon T (default: 12/rho)"
+    )
+    mp.add_argument("--seed", type=int, default=0, help="seed of the random streams (>= 0)")
     mp.add_argument("--policy", default="optimal", help="optimal | classical | POLICY.json")
-    mp.add_argument("--mode", default="exploratory", choices=["exploratory", "sampled"])
-    mp.add_argument("--scheme", default="euler", choices=["euler", "milstein"])
-    mp.add_argument("--threads", type=int, default=None)
+    mp.add_argument(
+        "--mode",
+        default="exploratory",
+        choices=["exploratory", "sampled"],
+        help="the exploratory SDE, or the sampled-action construction of Section 2",
+    )
+    mp.add_argument("--scheme", default="euler", choices=["euler", "milstein"], help="scheme")
+    mp.add_argument(
+        "--threads", type=int, default=None, help="threads (default: all cores; same result)"
+    )
     mp.add_argument("--no-antithetic", action="store_true", help="plain Monte Carlo")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
     mp.set_defaults(func=cmd_simulate)
-    hp = sub.add_parser("hjb", help="solve the exploratory HJB equation numerically (1-D)")
+
+
+def _hjb_parser(sub: Any) -> None:
+    hp = _parser(sub, "hjb", help="solve the exploratory HJB equation numerically (1-D)")
     hp.add_argument(
         "--config",
         metavar="FILE",
-        help="LQ keys, Remark-1 polynomials, or a "
-        "polynomial (x, u) reward with a control set U (docs/hjb.md)",
+        help="LQ keys, Remark-1 polynomials, or a polynomial (x, u) reward with a control set U "
+        "(docs/hjb.md)",
     )
     hp.add_argument(
         "--domain",
@@ -584,57 +604,72 @@ def build_parser() -> argparse.ArgumentParser:
         help="the truncated state domain (default: from a first pass, covering the optimal "
         "state's stationary law; docs/hjb.md)",
     )
-    hp.add_argument("--points", type=int, default=1601, help="grid nodes (default: 1601)")
+    hp.add_argument("--points", type=int, default=1601, help="grid nodes")
     hp.add_argument(
         "--boundary",
         choices=("auto", "quadratic", "equation"),
         default="auto",
         help="the end condition: quadratic far field, or the equation at the end nodes "
-        "(default auto: quadratic for LQ keys, equation otherwise)",
+        "(auto: quadratic for LQ keys, equation otherwise)",
     )
     hp.add_argument("--json", action="store_true", help="print x, value, mean, variance arrays")
     hp.set_defaults(func=cmd_hjb)
-    lp = sub.add_parser("learn", help="learn the optimal policy from the black-box environment")
+
+
+def _learn_parser(sub: Any) -> None:
+    lp = _parser(sub, "learn", help="learn the optimal policy from the black-box environment")
     _add_problem_args(lp)
-    lp.add_argument("--seed", type=int, default=0)
+    lp.add_argument("--seed", type=int, default=0, help="seed of the run (>= 0)")
     lp.add_argument("--steps", type=int, default=20_000, help="environment steps")
-    lp.add_argument("--dt", type=float, default=0.01)
+    lp.add_argument("--dt", type=float, default=0.01, help="the environment's time step")
     lp.add_argument(
         "--algorithm",
         default="q-learning",
         choices=ALGORITHMS,
-        help="default: q-learning (with --alpha < 1, the natural actor-critic; docs/learning.md)",
+        help="q-learning (with --alpha < 1, the natural actor-critic; docs/learning.md)",
     )
     lp.add_argument(
         "--initial-policy",
         metavar="FILE",
         help="the first policy, a policy file (e.g. solve --json); it must be admissible, as "
-        "Kleinman's policy iteration needs. Default: N(0, init_variance)",
+        "Kleinman's policy iteration needs (default: N(0, init_variance))",
     )
     lp.add_argument(
-        "--horizon",
-        type=float,
-        default=None,
-        metavar="T",
+        "--horizon", type=float, default=None, metavar="T",
         help="the environment's episode length (default: 1/rho)",
-    )
+    )  # fmt: skip
     lp.add_argument(
-        "--action-scale",
-        type=float,
-        default=20.0,
-        metavar="S",
-        help="the environment's action bound: u is clipped to [-S, S] (default: 20)",
-    )
+        "--action-scale", type=float, default=20.0, metavar="S",
+        help="the environment's action bound: u is clipped to [-S, S]",
+    )  # fmt: skip
     _add_learner_options(lp)
     lp.add_argument("--json", action="store_true", help="print one JSON object")
     lp.set_defaults(func=cmd_learn)
-    dp = sub.add_parser("demo", help="solve and check the built-in problem (or --config FILE)")
+
+
+def _demo_parser(sub: Any) -> None:
+    dp = _parser(sub, "demo", help="solve and check the built-in problem (or --config FILE)")
     _add_problem_args(dp)
     dp.add_argument("--json", action="store_true", help="print the checks as JSON")
     dp.add_argument("--out", default="exploratory-report", help="folder of the HTML report")
     dp.add_argument("--quick", action="store_true", help="small budgets (for tests)")
     dp.add_argument("--no-report", action="store_true", help="only solve and check")
     dp.set_defaults(func=cmd_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``exploratory`` command line: one sub-command per task."""
+    from . import __version__
+
+    ap = _parser(
+        None,
+        prog="exploratory",
+        description="Exploratory (entropy-regularised) stochastic control: solve, check, demo.",
+    )
+    ap.add_argument("--version", action="version", version=f"exploratory {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+    for add in (_solve_parser, _simulate_parser, _hjb_parser, _learn_parser, _demo_parser):
+        add(sub)
     return ap
 
 

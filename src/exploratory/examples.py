@@ -12,7 +12,7 @@ from .problem import ControlLQProblem, LQProblem
 __all__ = [
     "DEMO",
     "ANCHORS",
-    "demo_problem",
+    "COUNTEREXAMPLE",
     "anchors_problem",
     "remark1_problem",
     "manufactured_problem",
@@ -50,9 +50,21 @@ ANCHORS: dict[str, float] = {
 }
 
 
-def demo_problem() -> LQProblem:
-    """The demo's scalar LQ problem, :data:`DEMO`."""
-    return LQProblem.from_dict(DEMO)
+#: A problem where every hypothesis of Theorem 4 holds for D in [0.2, 2], yet the exploration
+#: variance lambda/(N - k2 D^2) rises with D on [0.5, 0.7], against the seed's claim that it
+#: falls as D grows (docs/departures.md, section 7). D is left out: it is the variable.
+COUNTEREXAMPLE: dict[str, float] = {
+    "A": 0.25,
+    "B": -0.4,
+    "C": 0.75,
+    "M": 0.1,
+    "R": 0.17,
+    "N": 0.55,
+    "P": 0.0,
+    "Q": 0.0,
+    "rho": 1.15,
+    "lam": 0.1,
+}
 
 
 def anchors_problem() -> LQProblem:

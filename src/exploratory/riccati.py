@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import NotSolvableError
+from .errors import NotSolvableError, ParameterError
 
 __all__ = ["RiccatiSolution", "solve_stochastic_are", "ms_growth_rate", "riccati_residual"]
 
@@ -162,14 +162,18 @@ def solve_stochastic_are(
         max_iter: Newton-Kleinman steps per continuation stage.
 
     Raises:
-        NotSolvableError: if no stabilising solution with N_eff > 0 was found.
+        ParameterError: a wrongly shaped or non-finite ``initial_gain``.
+        NotSolvableError: if no stabilising solution with N_eff > 0 was found, or
+            ``initial_gain`` is not stabilising.
     """
     n, m = B.shape
     history: list[float] = []
     if initial_gain is not None:
         K0 = np.asarray(initial_gain, dtype=float)
-        if K0.shape != (m, n):
-            raise NotSolvableError("initial_gain", f"must have shape ({m}, {n})", _REF)
+        if K0.shape != (m, n) or not np.all(np.isfinite(K0)):
+            raise ParameterError(
+                "initial_gain", f"must be a finite ({m}, {n}) matrix, got shape {K0.shape}", _REF
+            )
         if _rate(K0, A, B, C, D, rho) >= 0:
             raise NotSolvableError(
                 "initial_gain", "is not mean-square stabilising at rate rho", _REF

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..policy import LinearGaussianPolicy
-from .env import LQVectorEnv
 from .transitions import Transitions
+
+if TYPE_CHECKING:
+    from .env import LQVectorEnv
 
 __all__ = ["Collected", "Rollout", "collect", "explore", "start"]
 

@@ -24,6 +24,7 @@ re-estimates on all data.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,9 +34,11 @@ from ..policy import LinearGaussianPolicy
 from ..problem import LQProblem
 from .collect import collect, explore, start
 from .dynamics import fit_dynamics
-from .env import LQVectorEnv
 from .result import Event, LearnResult, Progress
 from .transitions import Transitions, quadratic_monomials
+
+if TYPE_CHECKING:
+    from .env import LQVectorEnv
 
 __all__ = ["PlugInConfig", "plug_in", "estimate_problem"]
 

@@ -27,6 +27,7 @@ for the continuous-time value at any dt
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,8 +35,10 @@ from ..policy import LinearGaussianPolicy
 from .collect import collect, start
 from .critic import Increment, fit_value
 from .dynamics import fit_dynamics
-from .env import LQVectorEnv
 from .transitions import Transitions
+
+if TYPE_CHECKING:
+    from .env import LQVectorEnv
 
 __all__ = ["PolicyEvaluationResult", "evaluate_policy_td"]
 

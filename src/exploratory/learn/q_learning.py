@@ -36,6 +36,7 @@ fallback is recorded in :attr:`LearnResult.history`.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -44,9 +45,11 @@ from ..policy import LinearGaussianPolicy
 from .collect import collect, explore, start
 from .critic import INCREMENTS, Increment, QCritic, fit_critic
 from .dynamics import DynamicsFit, fit_dynamics
-from .env import LQVectorEnv
 from .result import Event, LearnResult, Progress
 from .transitions import Transitions
+
+if TYPE_CHECKING:
+    from .env import LQVectorEnv
 
 __all__ = ["QLearningConfig", "q_learning", "natural_step", "mean_kl"]
 

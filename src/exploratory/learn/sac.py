@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import NotAdmissibleError, ParameterError
 from ..policy import LinearGaussianPolicy, as_generator
 from ..problem import LQProblem
 from .env import LQEnv
@@ -90,7 +91,9 @@ def sac_learn(
     except ImportError as e:  # pragma: no cover - optional extra
         raise ImportError("SAC needs the 'sac' extra: pip install 'exploratory[sac]'") from e
     if not problem.is_scalar:
-        raise ValueError("the SAC adapter's linear-Gaussian fit is for scalar problems")
+        raise ParameterError(
+            "problem", "the SAC adapter's linear-Gaussian fit is for scalar problems (n = m = 1)"
+        )
     env = LQEnv(problem, dt=dt, horizon=horizon)
     if resume_from is not None:
         model = SAC.load(resume_from, env=env, device="cpu")
@@ -180,12 +183,17 @@ def sac_policy_gap(
     import torch
 
     if not problem.is_scalar:
-        raise ValueError("sac_policy_gap is for scalar problems")
+        raise ParameterError("problem", "sac_policy_gap is for scalar problems (n = m = 1)")
     env = LQEnv(problem, dt=0.01, action_scale=action_scale)
     fit = linear_gaussian_fit(model, env)
     j_fit = mean_value(problem, fit)
     if not np.isfinite(j_fit):
-        raise ValueError("the linear-Gaussian fit is not admissible: no control variate")
+        raise NotAdmissibleError(
+            "policy",
+            "the network's linear-Gaussian fit is not admissible, so it cannot serve as the "
+            "control variate of the network's Monte Carlo value",
+            "admissibility conditions (iv)-(v) of Section 4",
+        )
     rng = as_generator(seed)
     p = problem
     A, B, C, D = p.A[0, 0], p.B[0, 0], p.C[0, 0, 0], p.D[0, 0, 0]

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..evaluate import discrete_moments, evaluate_policy
-from ..examples import ANCHORS, remark1_problem
+from ..examples import ANCHORS, COUNTEREXAMPLE, remark1_problem
 from ..hjb import solve_hjb
 from ..lq import solve
 from ..problem import LQProblem
@@ -174,11 +174,6 @@ def separation(p: LQProblem, out: Path, quick: bool) -> Section:
         },
         _fig(out, "separation", draw, size=(9.0, 3.8), ncols=2),
     )
-
-
-COUNTEREXAMPLE = dict(
-    A=0.25, B=-0.4, C=0.75, M=0.1, R=0.17, N=0.55, P=0.0, Q=0.0, rho=1.15, lam=0.1
-)
 
 
 def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
@@ -446,73 +441,92 @@ def relaxed_construction(p: LQProblem, out: Path, quick: bool) -> Section:
     )
 
 
-def learning(p: LQProblem, out: Path, quick: bool) -> Section:
-    """The learning curve on the problem of the SAC baseline (shared/ANCHORS.md), not on ``p``,
-    so that the committed SAC results can be drawn beside it like for like."""
-    p = LQProblem.from_dict(ANCHORS)
+def _sac_curve() -> tuple[list | None, str]:
+    """SAC's median learning curve on ANCHORS at dt = 0.05, from the committed benchmark
+    results, and a note saying where it came from (or why it is missing)."""
+    rel = Path("benchmarks") / "results" / "learning_vs_sac.json"
+    candidates = [Path.cwd() / rel, Path(__file__).resolve().parents[3] / rel]  # clone root
+    path = next((c for c in candidates if c.exists()), None)
+    if path is None:
+        return None, "SAC: benchmarks/results/learning_vs_sac.json was not found (not run live)."
     try:
-        from ..learn.env import LQVectorEnv
-        from ..learn.q_learning import QLearningConfig, q_learning
-        from ..learn.scoring import score_policy
+        curve = json.loads(path.read_text())["sac"]["ANCHORS dt=0.05"]
+        points = [
+            (int(k), float(np.median([r["gap_fit"] for r in v])))
+            for k, v in sorted(curve.items(), key=lambda kv: int(kv[0]))
+        ]
+    except (ValueError, KeyError, TypeError) as e:
+        return None, f"SAC: the committed results at {path} could not be read ({e!r})."
+    return points, (
+        "SAC points (on ANCHORS): the median over seeds of its linear-Gaussian fit, from the "
+        "committed benchmark results (benchmarks/results/learning_vs_sac.json), not run live."
+    )
+
+
+def _curves(problem: LQProblem, budgets, seeds) -> dict[int, list[float]]:
+    from ..learn.env import LQVectorEnv
+    from ..learn.q_learning import QLearningConfig, q_learning
+    from ..learn.scoring import score_policy
+
+    out = {}
+    for seed in seeds:
+        out[seed] = []
+        for K in budgets:
+            res = q_learning(LQVectorEnv(10, problem, dt=0.05), QLearningConfig(steps=K, seed=seed))
+            out[seed].append(score_policy(problem, res.policy).gap_left)
+    return out
+
+
+def learning(p: LQProblem, out: Path, quick: bool) -> Section:
+    """The learning curve on the report's problem and, for comparison with the committed SAC
+    results, on the ANCHORS problem of the SAC baseline."""
+    try:
+        import gymnasium  # noqa: F401
     except ImportError:
         return Section(
             "learning",
             "Learning",
             "The learning extra is not installed: pip install 'exploratory[learn]'.",
         )
-    budgets = (
-        [1000, 2000, 5000, 10_000, 20_000] if quick else [1000, 2000, 5000, 10_000, 20_000, 50_000]
-    )
+    anchors = LQProblem.from_dict(ANCHORS)
+    budgets = [1000, 2000, 5000, 10_000, 20_000] + ([] if quick else [50_000])
     seeds = (0, 1) if quick else (0, 1, 2)
-    curves = {}
-    for seed in seeds:
-        curves[seed] = []
-        for K in budgets:
-            res = q_learning(LQVectorEnv(10, p, dt=0.05), QLearningConfig(steps=K, seed=seed))
-            curves[seed].append(score_policy(p, res.policy).gap_left)
-    sac_note = "SAC: see benchmarks/results/learning_vs_sac.md (not run live by the demo)."
-    sac_points = None
-    rel = Path("benchmarks") / "results" / "learning_vs_sac.json"
-    candidates = [Path.cwd() / rel, Path(__file__).resolve().parents[3] / rel]  # clone root
-    root = next((c for c in candidates if c.exists()), candidates[0])
-    if root.exists():
-        try:
-            d = json.loads(root.read_text())
-            curve = d.get("sac", {}).get("ANCHORS dt=0.05", {})
-            if curve:  # the median over seeds of SAC's linear-Gaussian fit, per checkpoint
-                sac_points = [
-                    (int(k), float(np.median([r["gap_fit"] for r in v])))
-                    for k, v in sorted(curve.items(), key=lambda kv: int(kv[0]))
-                ]
-                sac_note = (
-                    "SAC points: the median over seeds of its linear-Gaussian fit, from the "
-                    "committed benchmark results (benchmarks/results/learning_vs_sac.json), "
-                    "not run live."
-                )
-        except (ValueError, KeyError):
-            pass
+    curves = _curves(p, budgets, seeds)
+    same = p.to_dict() == anchors.to_dict()
+    ref = curves if same else _curves(anchors, budgets, seeds)
+    sac_points, sac_note = _sac_curve()
 
     def draw(ax):
         for seed, g in curves.items():
-            ax.loglog(budgets, g, "o-", alpha=0.8, label=f"q-learning, seed {seed}")
+            ax.loglog(budgets, g, "o-", alpha=0.8, label=f"q-learning, this problem, seed {seed}")
+        if not same:
+            med = np.median(np.array(list(ref.values())), axis=0)
+            ax.loglog(budgets, med, "s--", color="grey", label="q-learning, ANCHORS, median")
         if sac_points:
-            ax.loglog(*zip(*sac_points), "kx-", ms=9, label="SAC, median (committed benchmark)")
+            ax.loglog(*zip(*sac_points), "kx-", ms=9, label="SAC, ANCHORS, median (committed)")
         ax.axhline(0.01, color="grey", ls=":", label="1 % gap")
         ax.set_xlabel("environment steps (dt = 0.05)")
         ax.set_ylabel("gap left (exact)")
         ax.set_title("Learning the optimal exploratory policy")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="lower left")
 
     return Section(
         "learning",
         "Learning: the model-free learner's curve",
         "The gap left E[V* − J]/E[V* − J0] of the learned policy, exact from the moment "
-        "equations, against environment steps, on the problem of the SAC baseline "
-        "(shared/ANCHORS.md: A = −0.5, B = 1, C = 0.2, D = 0.3, M = N = 1, ρ = 1, λ = 0.1) "
-        "at its dt = 0.05. " + sac_note,
+        "equations, against environment steps at dt = 0.05, on this report's problem"
+        + (
+            ""
+            if same
+            else ", and on the ANCHORS problem of the SAC baseline (A = −0.5, B = 1, "
+            "C = 0.2, D = 0.3, M = N = 1, ρ = 1, λ = 0.1), where SAC was measured"
+        )
+        + ". "
+        + sac_note,
         {
             "budgets": budgets,
             "gap_left": {str(k): v for k, v in curves.items()},
+            "gap_left_anchors": {str(k): v for k, v in ref.items()},
             "sac": sac_points,
             "sac_source": sac_note,
         },

@@ -1,0 +1,7 @@
+"""``python -m exploratory``: the same as the ``exploratory`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
