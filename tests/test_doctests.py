@@ -24,3 +24,36 @@ def test_every_public_name_is_documented():
     for name in exploratory.__all__:
         obj = getattr(exploratory, name)
         assert obj.__doc__ and obj.__doc__.strip(), f"{name} has no docstring"
+
+
+def test_every_public_function_is_annotated():
+    """Each function a module exports (its __all__, and the public methods of its classes) has
+    a type on every parameter and on its return (py.typed promises it)."""
+    import inspect
+
+    missing = []
+    for name in MODULES:
+        if name.endswith("__main__"):
+            continue
+        mod = importlib.import_module(name)
+        for exported in getattr(mod, "__all__", []):
+            obj = getattr(mod, exported)
+            funcs = [(exported, obj)]
+            if inspect.isclass(obj):
+                funcs = [
+                    (f"{exported}.{k}", v)
+                    for k, v in vars(obj).items()
+                    if inspect.isfunction(v) and not k.startswith("_")
+                ]
+            for qual, f in funcs:
+                if not inspect.isfunction(f) or not f.__module__.startswith("exploratory"):
+                    continue
+                sig = inspect.signature(f)
+                params = [
+                    p
+                    for p, v in sig.parameters.items()
+                    if p not in ("self", "cls") and v.annotation is inspect.Parameter.empty
+                ]
+                if params or sig.return_annotation is inspect.Signature.empty:
+                    missing.append(f"{name}.{qual}")
+    assert not missing, missing

@@ -44,15 +44,78 @@ def test_check_env_and_registration():
     assert obs.shape == (3, 1)
 
 
+def _same_step(ra, rb) -> bool:
+    """Observation, reward, both flags and every info entry equal (Gymnasium's determinism)."""
+    (oa, ra_, ta, ua, ia), (ob, rb_, tb, ub, ib) = ra, rb
+    same_info = ia.keys() == ib.keys() and all(np.array_equal(ia[k], ib[k]) for k in ia)
+    return bool(
+        np.array_equal(oa, ob)
+        and np.array_equal(ra_, rb_)
+        and np.array_equal(ta, tb)
+        and np.array_equal(ua, ub)
+        and same_info
+    )
+
+
 def test_seeding_contract_and_determinism():
+    """The same seed gives the same observations, rewards, termination and truncation flags and
+    infos, step after step, past an episode's end (horizon 1/rho = 1, 100 steps)."""
     a, b = LQEnv(SCALAR["P1"]), LQEnv(SCALAR["P1"])
     oa, _ = a.reset(seed=3)
     ob, _ = b.reset(seed=3)
     assert np.array_equal(oa, ob)
-    for _ in range(50):
-        ra = a.step(np.array([0.1]))
-        rb = b.step(np.array([0.1]))
-        assert np.array_equal(ra[0], rb[0]) and ra[1] == rb[1]
+    for _ in range(150):
+        ra, rb = a.step(np.array([0.1])), b.step(np.array([0.1]))
+        assert _same_step(ra, rb)
+        if ra[3]:
+            assert np.array_equal(a.reset()[0], b.reset()[0])
+
+
+def test_pickle_round_trip_continues_the_same_episode():
+    import pickle
+
+    env = LQEnv(SCALAR["P1"])
+    env.reset(seed=4)
+    for _ in range(5):
+        env.step(np.array([0.2]))
+    twin = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        assert _same_step(env.step(np.array([-0.1])), twin.step(np.array([-0.1])))
+    venv = LQVectorEnv(3, SCALAR["P1"])
+    venv.reset(seed=4)
+    vtwin = pickle.loads(pickle.dumps(venv))
+    a = np.full((3, 1), 0.05)
+    assert _same_step(venv.step(a), vtwin.step(a))
+
+
+def test_vector_env_with_one_copy_is_the_single_env():
+    """LQVectorEnv(1) and LQEnv draw the same states and noise from the same seed, so they give
+    the same transitions, including across the autoreset at the episode's end."""
+    p = SCALAR["P3"]
+    single, vec = LQEnv(p, dt=0.05), LQVectorEnv(1, p, dt=0.05)
+    os_, _ = single.reset(seed=9)
+    ov, _ = vec.reset(seed=9)
+    assert np.array_equal(os_, ov[0])
+    for _ in range(30):  # horizon 1/rho = 1 at dt = 0.05: 20 steps, then an autoreset
+        rs = single.step(np.array([0.1]))
+        rv = vec.step(np.array([[0.1]]))
+        assert rs[1] == rv[1][0] and rs[3] == rv[3][0]
+        if rs[3]:
+            assert np.array_equal(rs[0], rv[4]["final_obs"][0])
+            single.reset()
+            assert np.array_equal(single._x, vec._x[0])
+        else:
+            assert np.array_equal(rs[0], rv[0][0])
+
+
+def test_vector_env_reset_options_set_the_states():
+    venv = LQVectorEnv(3, TWO_STATE)
+    obs, _ = venv.reset(seed=0, options={"x0": [0.5, -1.0]})
+    assert np.array_equal(obs, np.tile([0.5, -1.0], (3, 1)))
+    each = np.arange(6.0).reshape(3, 2)
+    assert np.array_equal(venv.reset(options={"x0": each})[0], each)
+    with pytest.raises(ParameterError, match=r"options\['x0'\]"):
+        venv.reset(options={"x0": [1.0, 2.0, 3.0]})
 
 
 def test_env_reward_and_dynamics_are_the_problem_s():

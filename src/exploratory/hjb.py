@@ -144,7 +144,9 @@ class HJBSolution:
 
 
 # -- Hamiltonians -----------------------------------------------------------------------------
-def gaussian_hamiltonian(model: ControlLQProblem, x, dv, d2v):
+def gaussian_hamiltonian(
+    model: ControlLQProblem, x: np.ndarray, dv: np.ndarray, d2v: np.ndarray
+) -> tuple[np.ndarray, ...]:
     """(H, mean, variance, b~, sigma~^2, r~ + lam H(pi)) for the Gaussian case, at nodes x."""
     A, B, C, D = model.A(x), model.B(x), model.C(x), model.D(x)
     r2, r1, r0 = model.r2(x), model.r1(x), model.r0(x)
@@ -177,7 +179,9 @@ def _trapz_weights(u: np.ndarray) -> np.ndarray:
     return w
 
 
-def quadrature_hamiltonian(model: ControlledDiffusion, u: np.ndarray, x, dv, d2v):
+def quadrature_hamiltonian(
+    model: ControlledDiffusion, u: np.ndarray, x: np.ndarray, dv: np.ndarray, d2v: np.ndarray
+) -> tuple[np.ndarray, ...]:
     """(H, mean, variance, b~, sigma~^2, r~ + lam H(pi), log-density) by control-grid quadrature."""
     lam = model.lam
     X = np.broadcast_to(x[:, None, None], (x.size, u.size, 1))

@@ -91,7 +91,17 @@ def _parts(K2, A, B, C, D, M, R, N):
     return S, N_eff
 
 
-def riccati_residual(K2, A, B, C, D, M, R, N, rho) -> np.ndarray:
+def riccati_residual(
+    K2: np.ndarray,
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
+    M: np.ndarray,
+    R: np.ndarray,
+    N: np.ndarray,
+    rho: float,
+) -> np.ndarray:
     """rho K2 - (A'K2 + K2A + sum C'K2C - M + S'N_eff^{-1}S), the Riccati residual matrix."""
     S, N_eff = _parts(K2, A, B, C, D, M, R, N)
     rhs = A.T @ K2 + K2 @ A + np.einsum("jai,ab,jbc->ic", C, K2, C) - M

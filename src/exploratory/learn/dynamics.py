@@ -80,7 +80,12 @@ class DynamicsFit:
         mean_part = _quadratic_form(w, self.W)
         return mean_part + np.einsum("il,aibl->ab", cov, self.W)[None]
 
-    def growth(self, pol: LinearGaussianPolicy, A=None, B=None) -> float:
+    def growth(
+        self,
+        pol: LinearGaussianPolicy,
+        A: np.ndarray | None = None,
+        B: np.ndarray | None = None,
+    ) -> float:
         """The second-moment growth rate of ``pol`` under the fitted dynamics (or under the
         drift (A, B) with the fitted noise)."""
         A = self.A if A is None else A

@@ -146,7 +146,9 @@ class LQEnv(gym.Env):
         self._x = np.zeros(p.n)
         self._t = 0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         n = self._problem.n
         if options and "x0" in options:
@@ -156,7 +158,7 @@ class LQEnv(gym.Env):
         self._t = 0
         return self._x.copy(), {}
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         xn, r, u, clipped, out = self._dyn.step(self._x[None], action, self.np_random)
         self._x = xn[0]
         self._t += 1
@@ -199,14 +201,30 @@ class LQVectorEnv(VectorEnv):
         self._t = np.zeros(self.num_envs, dtype=int)
         self._np_random = None
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every copy; ``options={"x0": x}`` sets the states (shape (n,) for all copies,
+        or (num_envs, n)) instead of drawing them."""
         if seed is not None or self._np_random is None:
             self._np_random = np.random.default_rng(seed)
-        self._x = self._np_random.uniform(self._lo, self._hi, size=self._x.shape)
+        if options and "x0" in options:
+            x0 = np.asarray(options["x0"], dtype=float)
+            try:
+                self._x = np.broadcast_to(x0, self._x.shape).copy()
+            except ValueError:
+                raise ParameterError(
+                    "options['x0']",
+                    f"must have shape ({self._problem.n},) or {self._x.shape}, got {x0.shape}",
+                ) from None
+        else:
+            self._x = self._np_random.uniform(self._lo, self._hi, size=self._x.shape)
         self._t[:] = 0
         return self._x.copy(), {}
 
-    def step(self, actions):
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._np_random is None:
             self.reset()
         xn, r, u, clipped, out = self._dyn.step(self._x, actions, self._np_random)

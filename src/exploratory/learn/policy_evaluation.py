@@ -27,7 +27,7 @@ for the continuous-time value at any dt
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,7 +52,7 @@ class PolicyEvaluationResult:
     K2: np.ndarray
     env_steps: int
 
-    def value(self, x) -> np.ndarray:
+    def value(self, x: Any) -> np.ndarray:
         x = np.atleast_1d(np.asarray(x, float))
         return self.k0 + x @ self.k1 + 0.5 * x @ self.K2 @ x
 

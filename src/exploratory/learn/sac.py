@@ -36,7 +36,7 @@ __all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap",
 
 
 def linear_gaussian_fit(
-    model, env: LQEnv, n_states: int = 41, samples: int = 2000, seed: int = 0
+    model: Any, env: LQEnv, n_states: int = 41, samples: int = 2000, seed: int = 0
 ) -> LinearGaussianPolicy:
     """Fit N(theta1 x + theta2, phi) to SB3's stochastic policy on a grid of [-2, 2] (scalar)."""
     import torch
@@ -156,7 +156,7 @@ class SACPolicyGap:
 
 
 def sac_policy_gap(
-    model,
+    model: Any,
     problem: LQProblem,
     *,
     action_scale: float = 20.0,

@@ -21,6 +21,7 @@ step (0 for the others). Every block-independent coefficient comes from the plan
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,9 @@ __all__ = ["BACKENDS", "choose_backend", "coefficients"]
 BlockOutput = tuple[np.ndarray, np.ndarray | None, np.ndarray, float]
 
 
-def choose_backend(model, policy: Policy, linear: bool, mode: str, scheme: str, asked: str) -> str:
+def choose_backend(
+    model: Any, policy: Policy, linear: bool, mode: str, scheme: str, asked: str
+) -> str:
     """The backend for the run (the module's table); ``asked`` is ``auto``, ``numba`` or
     ``numpy``."""
     use_numba = asked != "numpy" and kernels.HAVE_NUMBA
@@ -51,7 +54,7 @@ def choose_backend(model, policy: Policy, linear: bool, mode: str, scheme: str, 
     return "numpy"
 
 
-def coefficients(name: str, model, policy: Policy) -> tuple:
+def coefficients(name: str, model: Any, policy: Policy) -> tuple:
     """The block-independent coefficients of backend ``name``."""
     from .plan import entropy_term, linear_parts, scalar_sde_coefficients
 

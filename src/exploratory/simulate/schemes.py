@@ -58,7 +58,15 @@ class EulerMaruyama(Scheme):
     weak_order = 1.0
     strong_order = 0.5
 
-    def step(self, x, dt, dW, drift, diffusion, diffusion_dx=None):
+    def step(
+        self,
+        x: np.ndarray,
+        dt: float,
+        dW: np.ndarray,
+        drift: Field,
+        diffusion: Field,
+        diffusion_dx: Field | None = None,
+    ) -> np.ndarray:
         return x + drift(x) * dt + np.einsum("...ij,...j->...i", diffusion(x), dW)
 
 
@@ -69,7 +77,15 @@ class Milstein(Scheme):
     weak_order = 1.0
     strong_order = 1.0
 
-    def step(self, x, dt, dW, drift, diffusion, diffusion_dx=None):
+    def step(
+        self,
+        x: np.ndarray,
+        dt: float,
+        dW: np.ndarray,
+        drift: Field,
+        diffusion: Field,
+        diffusion_dx: Field | None = None,
+    ) -> np.ndarray:
         if x.shape[-1] != 1 or dW.shape[-1] != 1:
             raise ParameterError("scheme", "Milstein needs a scalar state and one Brownian motion")
         if diffusion_dx is None:
