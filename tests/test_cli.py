@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from exploratory import LinearGaussianPolicy, LQProblem, solve
+from exploratory import LinearGaussianPolicy, LQProblem, evaluate_policy, solve
 from exploratory.cli import main
 from exploratory.examples import DEMO as DEMO_PROBLEM
 
@@ -63,7 +63,12 @@ def test_matrix_config(tmp_path, capsys):
     cfg.write_text(json.dumps(spec))
     code, out, _ = run(capsys, "solve", "--config", str(cfg), "--json")
     d = json.loads(out)
-    assert code == 0 and len(d["k2"]) == 2 and len(d["mean_gain"]) == 1
+    assert code == 0
+    # the printed k2 is the value of the printed policy, by the moment equations
+    p = LQProblem.from_dict(spec)
+    ev = evaluate_policy(p, LinearGaussianPolicy.from_dict(d))
+    assert np.allclose(np.asarray(d["k2"]), ev.k2, atol=1e-10)
+    assert np.allclose(np.asarray(d["k1"]), ev.k1, atol=1e-10)
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,6 @@ from exploratory import (
     NotAdmissibleError,
     ParameterError,
     evaluate_policy,
-    moment_system,
 )
 
 
@@ -64,16 +63,28 @@ def test_appendix_A_C0_mean_sign():
 
 
 def test_value_is_laplace_transform_of_expected_reward(scalar_problem):
-    """J(x) = int e^{-rho t} E[r~ + lam H] dt, by adaptive quadrature of the moments in t."""
+    """J(x) = int e^{-rho t} E[r~ + lam H] dt, by adaptive quadrature in t, with E[X_t] and
+    E[X_t^2] from Appendix C's case (e) (checked against the print above) and the expected
+    reward written out from the problem's coefficients: none of the code's G or ell."""
     p = scalar_problem
-    pol = LinearGaussianPolicy(-0.6, 0.1, 0.15)
+    K, k, phi = -0.6, 0.1, 0.15
+    pol = LinearGaussianPolicy(K, k, phi)
     ev = evaluate_policy(p, pol)
-    sysm = moment_system(p, pol)
+    A, B, C, D, M, R, N, P, Q = (float(getattr(p, s).ravel()[0]) for s in "ABCDMRNPQ")
+    A1, A2, B1, B2, C1 = A + B * K, B * k, C + D * K, D * k, D * D * phi
     x = -0.8
-    from scipy.linalg import expm
+    g = 2 * A1 + B1**2
+    c1 = 2 * (A2 + B1 * B2) * (A1 * x + A2) / (A1 * (A1 + B1**2))
+    c2 = (A1 * (B2**2 + C1) - 2 * A2 * (A2 + B1 * B2)) / (A1 * g)
 
-    z0 = sysm.z0(np.array([x]))
-    f = lambda t: np.exp(-p.rho * t) * sysm.ell @ expm(sysm.G * t) @ z0  # noqa: E731
+    def reward(t):  # E[r(X, u) + lam H] with u ~ N(K X + k, phi)
+        n = (x + A2 / A1) * np.exp(A1 * t) - A2 / A1
+        m = (x * x + c1 + c2) * np.exp(g * t) - c1 * np.exp(A1 * t) - c2
+        eu, eu2, exu = K * n + k, K * K * m + 2 * K * k * n + k * k + phi, K * m + k * n
+        r = -(0.5 * M * m + R * exu + 0.5 * N * eu2 + P * n + Q * eu)
+        return r + p.lam * 0.5 * np.log(2 * np.pi * np.e * phi)
+
+    f = lambda t: np.exp(-p.rho * t) * reward(t)  # noqa: E731
     direct, _ = integrate.quad(f, 0, 60, limit=200)
     assert ev.value(x) == pytest.approx(direct, rel=1e-9)
     trunc, _ = integrate.quad(f, 0, 2.5)

@@ -165,7 +165,8 @@ def test_theorem_8_exploration_cost(which, scalar_problem):
     reward_part = evaluate_policy(p, sol.policy, include_entropy=False)
     cost = np.asarray(v_cl.value(xs)) - np.asarray(reward_part.value(xs))
     assert np.allclose(cost, p.m * p.lam / (2 * p.rho), atol=1e-10)
-    assert sol.exploration_cost == p.m * p.lam / (2 * p.rho)
+    # the reported cost is the one the two exact values give, not only the formula
+    assert sol.exploration_cost == pytest.approx(float(np.mean(cost)), abs=1e-10)
 
 
 @pytest.mark.parametrize("which", ["scalar", "matrix"])

@@ -71,9 +71,19 @@ def test_dirac_policy():
 
 
 def test_state_dependent_gaussian():
+    """Its log-density is the normal one with the state's mean and variance (by quadrature,
+    it integrates to 1 and its entropy is 1/2 ln(2 pi e var(x))), and its samples have those
+    moments."""
     pi = GaussianPolicy(lambda x: np.sin(x), lambda x: (0.1 + x**2)[..., None], n=1, m=1)
-    assert pi.mean(0.5) == pytest.approx(np.sin(0.5))
-    assert pi.cov(0.5) == pytest.approx(0.35)
+    for x in (0.5, -1.2):
+        mu, var = np.sin(x), 0.1 + x * x
+        mass, _ = integrate.quad(lambda u: np.exp(pi.log_prob(u, x)), mu - 12, mu + 12)
+        mean, _ = integrate.quad(lambda u: u * np.exp(pi.log_prob(u, x)), mu - 12, mu + 12)
+        assert mass == pytest.approx(1.0, abs=1e-10) and mean == pytest.approx(mu, abs=1e-10)
+        assert pi.entropy(x) == pytest.approx(0.5 * np.log(2 * np.pi * np.e * var), abs=1e-12)
+        s = pi.sample(np.full(100_000, x), seed=1)
+        assert abs(s.mean() - mu) < 4 * np.sqrt(var / s.size)
+        assert abs(s.var() - var) < 4 * var * np.sqrt(2 / s.size)
 
 
 def test_grid_policy_is_a_consistent_histogram_density():

@@ -173,8 +173,18 @@ def test_mc_value_of_optimal_policy_scalar():
         r.truncation_error
     )
     assert abs(r.discretisation_bias) < 0.01 and abs(r.truncation_error) < 1e-4
-    lo, hi = r.ci
-    assert lo < r.value < hi and hi - lo == pytest.approx(2 * 1.96 * r.stderr)
+
+
+def test_confidence_intervals_cover_at_their_level():
+    """The 95 % intervals of 60 independent small runs cover the exact expectation of the
+    estimator (discrete_value) in at least 51 of them: a binomial(60, 0.95) count is below 52
+    with probability 0.4 %, so this fails only if the standard errors are too small."""
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+    runs = [mc_value(p, pol, 1.0, paths=256, dt=0.05, horizon=4.0, seed=s) for s in range(60)]
+    target = runs[0].discrete_exact
+    covered = sum(r.ci[0] <= target <= r.ci[1] for r in runs)
+    assert covered >= 52
 
 
 @pytest.mark.parametrize("mode", ["exploratory", "sampled"])
@@ -222,8 +232,10 @@ def test_more_paths_shrink_only_the_mc_error():
     pol = solve(p).policy
     small = mc_value(p, pol, 1.0, paths=4_000, dt=0.05, seed=2, mode="sampled")
     big = mc_value(p, pol, 1.0, paths=64_000, dt=0.05, seed=2, mode="sampled")
-    assert big.stderr < small.stderr / 3
-    assert big.discretisation_bias == small.discretisation_bias  # the floor does not move
+    assert big.stderr == pytest.approx(small.stderr / 4, rel=0.1)  # 16x the paths: 1/sqrt
+    for r in (small, big):  # both estimate the same expectation, the dt floor included
+        assert abs(r.value - r.discrete_exact) < 4 * r.stderr
+    assert abs(big.discrete_exact - big.exact) > 10 * big.stderr  # the floor is visible
 
 
 def test_exploration_cost_recovered_by_simulation():
