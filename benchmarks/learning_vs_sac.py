@@ -16,8 +16,10 @@ Protocol:
   ``sac_runs.py`` (about 55 steps per second, so 5 seeds x 100k x 2 dt take about 5 CPU-hours;
   resumable) and read here from ``results/sac_runs.jsonl``: its linear-Gaussian fit scored
   exactly, and, where ``sac_policy_value.py`` has run, the network policy itself by Monte Carlo
-  (``results/sac_policy_gap.jsonl``). The figures of shared/ANCHORS.md (same machine kind,
-  problem and objective) are quoted beside them, labelled as such.
+  (``results/sac_policy_gap.jsonl``). An earlier measurement of SB3 SAC on the ANCHORS problem,
+  made outside this repository with the same problem and objective on the same kind of
+  machine, is quoted beside them as a note (``ANCHORS_SAC``): it was given to the project with
+  the problem, no committed script reproduces it, and our own SAC runs are the evidence.
 """
 
 from __future__ import annotations
@@ -41,7 +43,9 @@ PROBLEMS = {
     k: p.to_dict() for k, p in learning_problems().items() if k in ("ANCHORS", "P1", "P3")
 }  # P1 and P3 have non-zero P, Q and R
 BUDGETS = (250, 500, 1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000)
-ANCHORS_SAC = {  # shared/ANCHORS.md: SAC on the ANCHORS problem, dt = 0.05
+# A note, not a measurement of this repository: SB3 SAC on the ANCHORS problem at dt = 0.05,
+# as measured outside it and given to the project with the problem (module docstring).
+ANCHORS_SAC = {
     "10k": {"regret_pm1": 0.0014, "gain": -0.35, "cpu_s": 170},
     "30k": {"regret_pm1": 0.0011, "gain": -0.39, "cpu_s": 530},
     "100k": {"regret_pm1": 0.0011, "gain": -0.445, "cpu_s": 1900, "gap_left_open": "24-31 %"},
@@ -292,9 +296,10 @@ def render(res: dict, seeds: int) -> None:
             f"the worst run is {worst} at {rows[worst]:.3%}."
         )
     lines.append(
-        "- from shared/ANCHORS.md (not measured in this run; ANCHORS problem, dt = 0.05): "
-        "regret 0.0014 at 10k steps (170 s), 0.0011 at 30k (530 s), 0.0011 at 100k "
-        "(1900 s), 24-31 % of the gap still open at 100k."
+        "- a note, not measured by this repository: SB3 SAC on the ANCHORS problem at dt = "
+        "0.05, as measured outside it and given to the project with the problem, left a "
+        "regret of 0.0014 at 10k steps (170 s), 0.0011 at 30k (530 s), 0.0011 at 100k "
+        "(1900 s), 24-31 % of the gap still open at 100k; our own SAC runs are above."
     )
     (RESULTS / "learning_vs_sac.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

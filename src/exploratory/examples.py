@@ -34,7 +34,7 @@ DEMO: dict[str, float] = {
     "lam": 0.1,
 }
 
-#: The learning benchmark problem of shared/ANCHORS.md (the SAC baseline's).
+#: The problem of the SAC baseline (``benchmarks/learning_vs_sac.py``): the ANCHORS problem.
 ANCHORS: dict[str, float] = {
     "A": -0.5,
     "B": 1.0,

@@ -8,8 +8,8 @@ coefficient ``ent_coef = lam dt``. SAC's reward is r dt, and its entropy bonus i
 lam dt H per step sums to the continuous lam integral of H dt. One caveat: SAC's entropy is that
 of the squashed action a = tanh(.) in [-1, 1], not of u = s a. The two differ by the constant
 ln s only away from the squashing, so the optimum is the same as long as tanh stays near linear
-(|a| << 1, the case at action scale 20). SAC's default automatic tuning optimises a different
-objective, as shared/ANCHORS.md notes.
+(|a| << 1, the case at action scale 20). SAC's default automatic tuning of the entropy weight
+optimises a different objective (a target entropy, not the weight lam).
 
 SAC's policy is a neural network, not in the Gaussian family. :func:`linear_gaussian_fit` fits
 N(theta1 x + theta2, phi) to it on [-2, 2] (the mean by least squares, phi the mean of the
