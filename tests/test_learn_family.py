@@ -235,3 +235,18 @@ def test_stabilising_step_brings_the_estimated_rate_below_rho():
     assert fit.growth(new) + 2 * 0.1 < 2.5
     assert new.mean_offset.item() == 0.3 and new.covariance.item() == 0.2
     assert ql._stabilise(fit, pol, 0.5) is None  # the minimum 1.0 + 0.2 is above rho = 0.5
+
+
+def test_runaway_reweighting_of_the_noise_fit_is_discarded():
+    """With D = -0.004 the noise nearly vanishes along a line of (x, u), and the reweighted noise
+    fit of 10k steps ran away to a noise 70 times too large (growth rate 100 against the true
+    -0.43). A reweighting step whose noise no longer matches the residuals is now discarded:
+    the noise coefficient C^2 is within 10 % and the rate within 3.5 standard errors."""
+    p = LQProblem(
+        A=-0.934, B=-0.306, C=-1.198, D=-0.004, M=1.288, R=-0.949, N=2.941, P=-0.48, Q=0.648,
+        rho=0.257, lam=0.037,
+    )  # fmt: skip
+    fit = fit_dynamics(_data(p, explore(ZERO, 1.0), 10_000, 202), 0.01)
+    assert abs(fit.Q[0, 0, 0, 0] / 1.198**2 - 1) < 0.1
+    g = evaluate_policy(p, ZERO).growth_rate
+    assert abs(fit.growth(ZERO) - g) < 3.5 * fit.growth_se(ZERO)

@@ -14,9 +14,13 @@ learners need from those transitions:
   the raw dX dX' would add b b' dt^2. For Gaussian e, Var(e_a e_b / dt) = S_aa S_bb + S_ab^2,
   which gives each output its weights.
 
-The two are solved alternately (iteratively reweighted least squares, from unit weights), three
-times. S is floored at ``floor`` times its median in the weights, so that the points where the
-noise vanishes (C x + D u = 0) cannot take over the fits.
+The two are solved alternately (iteratively reweighted least squares), four times, from a first
+pass that assumes S proportional to 1 + |z|^2. The fitted S is projected onto the positive
+semi-definite forms and floored at ``floor`` times the residuals' median level, so that the
+points where the noise vanishes (C x + D u = 0) cannot take over the fits; and a reweighting
+step whose S no longer matches the residuals as a whole (:func:`_calibrated`) is discarded for
+the last one that did. On one problem of the family (the confirm split's 2059, D = -0.004) the
+reweighting had run to a noise 70 times too large and a growth rate of 100 against -0.4.
 
 **The growth rate.** With the drift (A, B) and the x-quadratic part of S under u = K x + k, the
 second moments of the state under a linear-Gaussian policy grow at the spectral abscissa of
@@ -209,6 +213,16 @@ def _floored(S: np.ndarray, level: float) -> np.ndarray:
     return S + level * np.eye(S.shape[1])
 
 
+def _calibrated(e: np.ndarray, S: np.ndarray, dt: float) -> bool:
+    """Whether the noise model S matches the residuals e as a whole: the mean of |e|^2/dt
+    against that of tr S, and the mean of e'S^{-1}e/(n dt) against 1, both within a factor
+    2 (for a right S both are 1 up to sampling noise of order 1/sqrt(transitions))."""
+    n = e.shape[1]
+    raw = float(np.mean(np.sum(e * e, axis=1)) / dt) / float(np.mean(np.trace(S, axis1=1, axis2=2)))
+    z = float(np.mean(np.einsum("ka,kab,kb->k", e, np.linalg.inv(S), e))) / (n * dt)
+    return 0.5 < raw < 2.0 and 0.5 < z < 2.0
+
+
 def fit_dynamics(data: Transitions, dt: float, floor: float = 1e-3) -> DynamicsFit:
     """Fit the drift and the noise of ``data`` (module docstring)."""
     k, n = data.x.shape
@@ -219,15 +233,19 @@ def fit_dynamics(data: Transitions, dt: float, floor: float = 1e-3) -> DynamicsF
     y = dX / dt
     # The first pass assumes noise that grows like |z|^2 (multiplicative noise of any size)
     S = (1.0 + np.sum(z * z, axis=1))[:, None, None] * np.eye(n)
-    level = 0.0
+    level, kept = 0.0, None
     for i in range(4):
         coef, cov = _drift_gls(F1, y, dt * np.linalg.inv(S))  # Var(dX/dt | x, u) = S / dt
         bhat = F1 @ coef.T
         e = dX - bhat * dt
         if i == 0:  # the floor: a share of the typical noise level, from the raw residuals
             level = max(floor * float(np.median(np.sum(e * e, axis=1))) / (n * dt), 1e-300)
-        W, S = _noise_fit(F2, F1, e, dt, S)
-        S = _floored(S, level)
+        W, S_new = _noise_fit(F2, F1, e, dt, S)
+        S_new = _floored(S_new, level)
+        if kept is not None and not _calibrated(e, S_new, dt):
+            break  # the reweighting ran away: keep the last calibrated fit
+        kept, S = (coef, cov, bhat, e, W, S_new), S_new
+    coef, cov, bhat, e, W, S = kept
     idx = np.array([a * F1.shape[1] + j for a in range(n) for j in range(1, F1.shape[1])])
     return DynamicsFit(
         A=coef[:, 1 : 1 + n],
