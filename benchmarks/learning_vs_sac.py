@@ -33,6 +33,7 @@ from pathlib import Path
 from _machine import machine  # benchmarks/, on the path when run as a script
 
 from exploratory import LQProblem, solve
+from exploratory.errors import ExploratoryError
 from exploratory.examples import learning_problems
 from exploratory.learn.env import LQVectorEnv
 from exploratory.learn.plug_in import PlugInConfig, plug_in
@@ -60,12 +61,17 @@ def run_ours(name, c, dt, seeds, learner):
         for K in BUDGETS:
             env = LQVectorEnv(10, p, dt=dt)
             t = time.perf_counter()
-            if learner == "q-learning":
-                res = q_learning(env, QLearningConfig(steps=K, seed=seed))
-            elif learner == "actor-critic":  # q-learning's natural actor-critic step
-                res = q_learning(env, QLearningConfig(steps=K, seed=seed, alpha=0.7))
-            else:
-                res = plug_in(env, PlugInConfig(steps=K, seed=seed))
+            try:
+                if learner == "q-learning":
+                    res = q_learning(env, QLearningConfig(steps=K, seed=seed))
+                elif learner == "actor-critic":  # q-learning's natural actor-critic step
+                    res = q_learning(env, QLearningConfig(steps=K, seed=seed, alpha=0.7))
+                else:
+                    res = plug_in(env, PlugInConfig(steps=K, seed=seed))
+            except ExploratoryError as e:  # a refusal counts as not reached at this budget
+                per[K] = {"gap_left": float("inf"), "seconds": time.perf_counter() - t,
+                          "refused": str(e)}  # fmt: skip
+                continue
             sec = time.perf_counter() - t
             sc = score_policy(p, res.policy)
             per[K] = {

@@ -137,6 +137,7 @@ class _StubFit:
 
     def __init__(self, rates: dict[int, float], se: float = 0.1):
         self.rates, self.se = rates, se
+        self.residual = np.zeros((5000, 1))  # the transitions the estimates came from
 
     def growth(self, pol):
         return self.rates[id(pol)]

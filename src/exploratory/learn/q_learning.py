@@ -220,11 +220,18 @@ def _schedule(cfg: QLearningConfig, num_envs: int) -> list[int]:
     return [first, *learning, last] if cfg.rounds > 1 else [first + rest, last]
 
 
+#: Fewer warm-up transitions than this do not refuse the start: their standard errors are not
+#: to be trusted (the drift and noise fits have 3(n + m) + ... coefficients).
+START_EVIDENCE = 1000
+
+
 def _require_start(fit: DynamicsFit, pol: LinearGaussianPolicy, rho: float, given: bool) -> None:
-    """Refuse a start policy that the warm-up's data show inadmissible beyond doubt (its
-    estimated growth rate exceeds rho by more than two standard errors)."""
+    """Refuse a start policy that the warm-up's data show inadmissible beyond doubt: its
+    estimated growth rate exceeds rho by more than two standard errors, from at least
+    :data:`START_EVIDENCE` transitions (with fewer, the run goes on and the final check
+    decides)."""
     g, se = fit.growth(pol), fit.growth_se(pol)
-    if g - 2 * se >= rho:
+    if len(fit.residual) >= START_EVIDENCE and g - 2 * se >= rho:
         what = "the initial policy" if given else "the start policy N(0, init_variance I)"
         raise NotAdmissibleError(
             "initial_policy",
@@ -326,8 +333,8 @@ def _returned(pol, first, fit, rho, result: LearnResult) -> LearnResult:
             "policy",
             "no policy the learner visited was estimated admissible; the one it ended with "
             f"(mean gain {pol.mean_gain.ravel()}) has a second-moment growth rate of "
-            f"{g:.3g} +- {se:.2g}, estimated from the data, more than two standard errors above "
-            f"rho = {rho:g}, so its value is -inf. {_START_HINT}",
+            f"{g:.3g} +- {se:.2g}, estimated from {len(fit.residual)} transitions, more than "
+            f"two standard errors above rho = {rho:g}, so its value is -inf. {_START_HINT}",
             _ADMISSIBILITY,
         )
     if pol is first:
