@@ -57,15 +57,14 @@ def fit_order(levels, errs, T):
 
 
 @pytest.mark.parametrize(
-    "scheme, noise, order",
-    [
-        ("euler", "multiplicative", 0.5),
-        ("milstein", "multiplicative", 1.0),
-        ("euler", "additive", 1.0),
-    ],
+    "scheme, noise",
+    [("euler", "multiplicative"), ("milstein", "multiplicative"), ("euler", "additive")],
 )
-def test_strong_order(scheme, noise, order):
-    """Strong error E|X_T - X^h_T| against exact solutions; slope within 0.25 of theory."""
+def test_strong_order(scheme, noise):
+    """Strong error E|X_T - X^h_T| against exact solutions; slope within 0.25 of the order the
+    scheme declares (``strong_order``). With additive noise sigma' = 0, so Euler is Milstein
+    and has Milstein's order."""
+    order = get_scheme("milstein" if noise == "additive" else scheme).strong_order
     rng = np.random.default_rng(11)
     T, x0 = 1.0, 1.0
     if noise == "multiplicative":  # Theorem 2 with D = Q = 0: dX = A X dt + |C| X dW (x > 0)
@@ -91,7 +90,6 @@ def test_strong_order(scheme, noise, order):
         np.mean(np.abs(run_scheme(get_scheme(scheme), sde, x0, W, T, lv) - exact)) for lv in levels
     ]
     assert abs(fit_order(levels, errs, T) - order) < 0.25
-    assert get_scheme(scheme).strong_order == (0.5 if scheme == "euler" else 1.0)
 
 
 def test_weak_order_euler_common_random_numbers():
@@ -175,8 +173,18 @@ def test_mc_value_of_optimal_policy_scalar():
         r.truncation_error
     )
     assert abs(r.discretisation_bias) < 0.01 and abs(r.truncation_error) < 1e-4
-    lo, hi = r.ci
-    assert lo < r.value < hi and hi - lo == pytest.approx(2 * 1.96 * r.stderr)
+
+
+def test_confidence_intervals_cover_at_their_level():
+    """The 95 % intervals of 60 independent small runs cover the exact expectation of the
+    estimator (discrete_value) in at least 51 of them: a binomial(60, 0.95) count is below 52
+    with probability 0.4 %, so this fails only if the standard errors are too small."""
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+    runs = [mc_value(p, pol, 1.0, paths=256, dt=0.05, horizon=4.0, seed=s) for s in range(60)]
+    target = runs[0].discrete_exact
+    covered = sum(r.ci[0] <= target <= r.ci[1] for r in runs)
+    assert covered >= 52
 
 
 @pytest.mark.parametrize("mode", ["exploratory", "sampled"])
@@ -224,8 +232,10 @@ def test_more_paths_shrink_only_the_mc_error():
     pol = solve(p).policy
     small = mc_value(p, pol, 1.0, paths=4_000, dt=0.05, seed=2, mode="sampled")
     big = mc_value(p, pol, 1.0, paths=64_000, dt=0.05, seed=2, mode="sampled")
-    assert big.stderr < small.stderr / 3
-    assert big.discretisation_bias == small.discretisation_bias  # the floor does not move
+    assert big.stderr == pytest.approx(small.stderr / 4, rel=0.1)  # 16x the paths: 1/sqrt
+    for r in (small, big):  # both estimate the same expectation, the dt floor included
+        assert abs(r.value - r.discrete_exact) < 4 * r.stderr
+    assert abs(big.discrete_exact - big.exact) > 10 * big.stderr  # the floor is visible
 
 
 def test_exploration_cost_recovered_by_simulation():
@@ -360,3 +370,98 @@ def test_mc_value_refuses_an_inadmissible_linear_policy(backend):
     good = DiracPolicy(-0.5, 0.0)
     assert evaluate_policy(p, good).growth_rate == pytest.approx(max(-0.7, -1.3775))
     assert math.isfinite(mc_value(p, good, 1.0, paths=64, dt=0.05, seed=0, backend=backend).value)
+
+
+# -- the run plan, the backend table and the merge: what used to be silent -----------------------
+def _secretly_linear(p: LQProblem) -> GaussianPolicy:
+    """A GaussianPolicy whose mean and variance are those of a linear-Gaussian policy: its
+    value and moments are known exactly, yet it runs through the tabulated backend."""
+    K, k, phi = -0.3, 0.1, 0.4
+    pol = GaussianPolicy(lambda x: K * x + k, lambda x: phi + 0 * x[..., None])
+    from exploratory import LinearGaussianPolicy
+
+    return pol, LinearGaussianPolicy(K, k, phi)
+
+
+def test_truncation_estimate_is_e_of_g_at_T_not_g_of_e():
+    """For a policy without exact value the truncation is estimated as e^{-rho T} E[g(X_T)]/rho
+    (the docstring's formula), with E[g(X_T)] from the same paths; it used g(E[X_T]). At
+    T = 2 X_T is spread, and E[g] - g(E) = q2 Var(X_T) is far from 0: the estimate
+    matches the exact E[g(X_T)] (moment equations), not g(E[X_T])."""
+    p = LQProblem(**P4)
+    pol, lin = _secretly_linear(p)
+    T = 2.0
+    r = mc_value(p, pol, 1.0, paths=40_000, dt=0.01, horizon=T, seed=3, backend="numpy")
+    m1, m2 = evaluate_policy(p, lin).moments(1.0, T)
+    q0, q1, q2 = (
+        float(v) for v in exploratory_sde(p, lin).running(np.array([[0.0], [1.0], [-1.0]]))
+    )
+    q2, q1 = (q1 + q2 - 2 * q0) / 2, (q1 - q2) / 2  # g = q2 x^2 + q1 x + q0 from 3 values
+    exact_g, g_of_mean = q2 * m2 + q1 * m1 + q0, q2 * m1 * m1 + q1 * m1 + q0
+    est = r.truncation_error * p.rho * math.exp(p.rho * r.horizon)
+    spread = abs(exact_g - g_of_mean)
+    assert spread > 0.05 and abs(est - exact_g) < 0.1 * spread
+
+
+def test_auto_control_variate_on_a_problem_without_optimum_is_refused():
+    """control_variate='auto' means the problem's optimal policy; where there is none it must
+    say so, not run without a control variate."""
+    from exploratory import NotSolvableError
+
+    p = LQProblem(A=1.0, B=0.0, C=0.0, D=0.0, M=1.0, R=0.0, N=1.0, P=0.0, Q=0.0, rho=1.0, lam=0.1)
+    pol = GaussianPolicy(lambda x: 0.1 * x, lambda x: 0.3 + 0 * x[..., None])
+    if not HAVE_NUMBA:
+        pytest.skip("the control variate needs the tabulated (numba) backend")
+    with pytest.raises(NotSolvableError, match="control_variate: 'auto'"):
+        mc_value(p, pol, 0.5, paths=64, dt=0.05, horizon=0.5, seed=0, control_variate="auto")
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the tabulated backend needs numba")
+def test_paths_leaving_the_tables_domain_are_reported_or_refused():
+    """The tabulated backend extrapolates b~, sigma~ and g outside its domain: the share of
+    paths that left it is reported, and more than 0.1 % is refused with the fix."""
+    p = LQProblem(**P4)
+    pol, _ = _secretly_linear(p)
+    r = mc_value(p, pol, 1.0, paths=4096, dt=0.01, horizon=2.0, seed=1)
+    assert r.backend == "scalar-tabulated" and r.outside_domain == 0.0
+    with pytest.raises(ParameterError, match=r"domain: .* of the paths left .* widen it"):
+        mc_value(p, pol, 1.0, paths=4096, dt=0.01, horizon=2.0, seed=1, domain=(0.5, 1.5))
+
+
+def test_block_streams_are_built_on_demand_and_equal_spawn():
+    """A request for 10^15 paths plans in O(1) memory (no SeedSequence per block up front), and
+    block b's generator is exactly that of SeedSequence(seed).spawn(blocks)[b]."""
+    from exploratory.simulate.plan import make_plan
+
+    p = LQProblem(**P4)
+    kw = dict(
+        dt=0.01, horizon=0.1, seed=7, mode="exploratory", scheme="euler", antithetic=True,
+        control_variate=None, entropy="exact", block_size=4096, backend="auto", domain=None,
+        table_points=11,
+    )  # fmt: skip
+    plan = make_plan(p, solve(p).policy, 1.0, paths=10**15, **kw)
+    assert plan.blocks == -(-(10**15) // 4096)
+    small = make_plan(p, solve(p).policy, 1.0, paths=5 * 4096, **kw)
+    kids = np.random.SeedSequence(7).spawn(5)
+    for b in range(5):
+        a = small.block_generator(b).standard_normal(8)
+        assert np.array_equal(a, np.random.default_rng(kids[b]).standard_normal(8))
+    plan.block_generator(10**11).standard_normal(2)  # a far block costs nothing to reach
+
+
+def test_ctrl_c_returns_the_blocks_done():
+    """KeyboardInterrupt (Ctrl-C) during the run stops it and returns the blocks merged so far,
+    marked interrupted, with their honest path count; the same blocks give the same bits as an
+    uninterrupted run of that many paths."""
+    p = LQProblem(**P4)
+    pol = solve(p).policy
+
+    def stop_after_two(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    kw = dict(dt=0.05, horizon=1.0, seed=5, block_size=1000, threads=1)
+    r = mc_value(p, pol, 1.0, paths=10_000, progress=stop_after_two, **kw)
+    assert r.interrupted and r.paths == 2000
+    full = mc_value(p, pol, 1.0, paths=2000, **kw)
+    assert r.value == full.value and r.stderr == full.stderr and not full.interrupted

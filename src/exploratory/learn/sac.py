@@ -8,8 +8,8 @@ coefficient ``ent_coef = lam dt``. SAC's reward is r dt, and its entropy bonus i
 lam dt H per step sums to the continuous lam integral of H dt. One caveat: SAC's entropy is that
 of the squashed action a = tanh(.) in [-1, 1], not of u = s a. The two differ by the constant
 ln s only away from the squashing, so the optimum is the same as long as tanh stays near linear
-(|a| << 1, the case at action scale 20). SAC's default automatic tuning optimises a different
-objective, as shared/ANCHORS.md notes.
+(|a| << 1, the case at action scale 20). SAC's default automatic tuning of the entropy weight
+optimises a different objective (a target entropy, not the weight lam).
 
 SAC's policy is a neural network, not in the Gaussian family. :func:`linear_gaussian_fit` fits
 N(theta1 x + theta2, phi) to it on [-2, 2] (the mean by least squares, phi the mean of the
@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import NotAdmissibleError, ParameterError
 from ..policy import LinearGaussianPolicy, as_generator
 from ..problem import LQProblem
 from .env import LQEnv
@@ -35,7 +36,7 @@ __all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap",
 
 
 def linear_gaussian_fit(
-    model, env: LQEnv, n_states: int = 41, samples: int = 2000, seed: int = 0
+    model: Any, env: LQEnv, n_states: int = 41, samples: int = 2000, seed: int = 0
 ) -> LinearGaussianPolicy:
     """Fit N(theta1 x + theta2, phi) to SB3's stochastic policy on a grid of [-2, 2] (scalar)."""
     import torch
@@ -90,7 +91,9 @@ def sac_learn(
     except ImportError as e:  # pragma: no cover - optional extra
         raise ImportError("SAC needs the 'sac' extra: pip install 'exploratory[sac]'") from e
     if not problem.is_scalar:
-        raise ValueError("the SAC adapter's linear-Gaussian fit is for scalar problems")
+        raise ParameterError(
+            "problem", "the SAC adapter's linear-Gaussian fit is for scalar problems (n = m = 1)"
+        )
     env = LQEnv(problem, dt=dt, horizon=horizon)
     if resume_from is not None:
         model = SAC.load(resume_from, env=env, device="cpu")
@@ -153,7 +156,7 @@ class SACPolicyGap:
 
 
 def sac_policy_gap(
-    model,
+    model: Any,
     problem: LQProblem,
     *,
     action_scale: float = 20.0,
@@ -180,12 +183,17 @@ def sac_policy_gap(
     import torch
 
     if not problem.is_scalar:
-        raise ValueError("sac_policy_gap is for scalar problems")
+        raise ParameterError("problem", "sac_policy_gap is for scalar problems (n = m = 1)")
     env = LQEnv(problem, dt=0.01, action_scale=action_scale)
     fit = linear_gaussian_fit(model, env)
     j_fit = mean_value(problem, fit)
     if not np.isfinite(j_fit):
-        raise ValueError("the linear-Gaussian fit is not admissible: no control variate")
+        raise NotAdmissibleError(
+            "policy",
+            "the network's linear-Gaussian fit is not admissible, so it cannot serve as the "
+            "control variate of the network's Monte Carlo value",
+            "admissibility conditions (iv)-(v) of Section 4",
+        )
     rng = as_generator(seed)
     p = problem
     A, B, C, D = p.A[0, 0], p.B[0, 0], p.C[0, 0, 0], p.D[0, 0, 0]
