@@ -181,9 +181,34 @@ def main() -> None:
     render(res, args.seeds)
 
 
+REPORT_DATA = Path(__file__).parents[1] / "src" / "exploratory" / "report" / "data"
+
+
+def write_report_data(res: dict) -> None:
+    """The SAC curve the demo's learning figure draws, shipped as package data (so that the
+    report has it wherever it runs): the median over seeds of the gap left by SAC's
+    linear-Gaussian fit on ANCHORS at dt = 0.05, with its provenance."""
+    cell = res["sac"]["ANCHORS dt=0.05"]
+    runs = [r for v in cell.values() for r in v]
+    dates = sorted(r["date"] for r in _jsonl("sac_runs.jsonl") if r.get("date"))
+    data = {
+        "what": "SB3 SAC (default MLP, matched entropy weight) on the ANCHORS problem at dt = "
+        "0.05: the median over seeds of the gap left by its linear-Gaussian fit",
+        "source": "benchmarks/learning_vs_sac.py, from benchmarks/results/sac_runs.jsonl",
+        "runs": f"{len({r['seed'] for r in runs})} seeds, run {dates[0][:10]} to {dates[-1][:10]}",
+        "median_gap_fit": [
+            [int(k), float(statistics.median(r["gap_fit"] for r in v))]
+            for k, v in sorted(cell.items(), key=lambda kv: int(kv[0]))
+        ],
+    }
+    REPORT_DATA.mkdir(exist_ok=True)
+    (REPORT_DATA / "sac_anchors.json").write_text(json.dumps(data, indent=1) + "\n")
+
+
 def render(res: dict, seeds: int) -> None:
-    """Write results/learning_vs_sac.{json,md} from ``res``."""
+    """Write results/learning_vs_sac.{json,md} from ``res``, and the report's SAC curve."""
     RESULTS.mkdir(exist_ok=True)
+    write_report_data(res)
     (RESULTS / "learning_vs_sac.json").write_text(json.dumps(res, indent=1, default=str))
     m = res["machine"]
     lines = [

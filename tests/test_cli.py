@@ -114,14 +114,15 @@ def test_subprocess_no_traceback():
 
 
 def test_demo_runs_and_checks(capsys):
-    code, out, _ = run(capsys, "demo", "--json")
+    """The demo's own checks (the report is tested in test_demo.py)."""
+    code, out, _ = run(capsys, "demo", "--json", "--no-report")
     assert code == 0
     d = json.loads(out)
     assert d["checks"]["hjb_residual_max_relative"] < 1e-9
     assert d["checks"]["moment_value_minus_closed_form_max"] < 1e-9
     lo, hi = d["checks"]["exploration_cost_from_moments"]
     assert lo == pytest.approx(0.05, abs=1e-10) and hi == pytest.approx(0.05, abs=1e-10)
-    code, out, _ = run(capsys, "demo")
+    code, out, _ = run(capsys, "demo", "--no-report")
     assert code == 0 and "HJB residual" in out
 
 
@@ -305,8 +306,8 @@ def test_learn_same_seed_same_output_and_text_table(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra, fragment",
     [
-        (["--steps", "50"], "--steps: must be at least 100"),
-        (["--dt", "-1"], "dt: must be finite and > 0"),
+        (["--steps", "50"], "--steps: must be a whole number >= 100"),
+        (["--dt", "-1"], "--dt: must be a finite number > 0"),
         # P1 has C = 0.4: with A = 0.8, 2A + C^2 = 1.76 >= rho = 1, so J0 = -inf
         (["--A", "0.8"], "A, C: the gap left needs the trivial policy"),
         (["--alpha", "2"], "alpha: must be in (0, 1]"),

@@ -63,6 +63,7 @@ def test_without_matplotlib_the_demo_writes_tables(tmp_path, monkeypatch, capsys
     import exploratory.report as rep_mod
 
     monkeypatch.setattr(rep_mod, "have_matplotlib", lambda: False)
+    monkeypatch.setattr(rep_mod, "SECTIONS", rep_mod.SECTIONS[:2])  # two sections suffice
     assert main(["demo", "--quick", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "no figures" in out and "exploratory[demo]" in out
@@ -98,9 +99,86 @@ def test_learning_section_runs_on_the_reports_problem(tmp_path):
 
 
 def test_unreadable_sac_results_are_said_not_swallowed(tmp_path, monkeypatch):
-    bad = tmp_path / "benchmarks" / "results"
-    bad.mkdir(parents=True)
-    (bad / "learning_vs_sac.json").write_text("{not json")
-    monkeypatch.chdir(tmp_path)
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "sac_anchors.json").write_text("{not json")
+    monkeypatch.setattr(demo_mod, "files", lambda package: tmp_path)
     points, note = demo_mod._sac_curve()
     assert points is None and "could not be read" in note
+
+
+def test_sac_curve_found_outside_the_clone(tmp_path, monkeypatch):
+    """The SAC points are package data: found whatever the working directory."""
+    monkeypatch.chdir(tmp_path)
+    points, note = demo_mod._sac_curve()
+    assert points and "sac_runs.jsonl" in note
+
+
+def test_shipped_sac_curve_is_the_committed_benchmarks(request):
+    """The package's SAC curve is the median of the committed SAC runs, recomputed here."""
+    import pathlib
+    import statistics
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    res = json.loads((root / "benchmarks" / "results" / "learning_vs_sac.json").read_text())
+    cell = res["sac"]["ANCHORS dt=0.05"]
+    want = [
+        (int(k), statistics.median(r["gap_fit"] for r in v))
+        for k, v in sorted(cell.items(), key=lambda kv: int(kv[0]))
+    ]
+    points, _ = demo_mod._sac_curve()
+    assert points == want
+
+
+def test_report_tables_show_meaningful_digits(report):
+    """No raw Python reprs in the HTML: numbers to 4 digits, the problem as a table."""
+    import re
+
+    out, _ = report
+    page = (out / "index.html").read_text()
+    cells = re.findall(r"<td>([^<]*)</td>", page)
+    assert cells
+    for c in cells:
+        for num in re.findall(r"-?\d+\.\d+", c):
+            assert len(num.lstrip("-").replace(".", "").lstrip("0")) <= 4, c
+        assert "[" not in c and "values]" not in c, c
+    assert "<th>rho</th>" in page and '{"A"' not in page
+
+
+def test_every_figure_axis_is_labelled_and_holds_one_quantity(tmp_path, monkeypatch):
+    """Each plotting axis has both labels and no twin axis (one quantity per axis)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from exploratory import LQProblem
+    from exploratory.examples import DEMO
+
+    seen = {}
+
+    def capture(out, name, draw, size=(6.4, 4.0), ncols=1):
+        fig, ax = plt.subplots(1, ncols, figsize=size, constrained_layout=True)
+        draw(ax)
+        seen[name] = [a for a in fig.axes if a.get_label() != "inset_axes"]
+        return None
+
+    monkeypatch.setattr(demo_mod, "_fig", capture)
+    p = LQProblem.from_dict(DEMO)
+    for make in demo_mod.SECTIONS:
+        if make.__name__ in ("learning", "relaxed_construction"):
+            continue  # the slow ones; their axes are labelled in the report fixture's run
+        make(p, tmp_path, True)
+    for name, axes in seen.items():
+        for ax in axes:
+            if ax.get_title() == "zoom":
+                continue
+            assert ax.get_xlabel() and ax.get_ylabel(), (name, ax.get_title())
+        twins = [a for a in axes if a.get_shared_x_axes().get_siblings(a) != [a]]
+        assert not twins, name
+    plt.close("all")
+
+
+def test_exploration_cost_points_are_independent_estimates(report):
+    _, rep = report
+    ratios = [r["mc"] / r["lam"] for r in rep["exploration_cost"]["numbers"]["rows"]]
+    assert max(ratios) - min(ratios) > 1e-6  # not one estimate rescaled

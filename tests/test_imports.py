@@ -26,3 +26,20 @@ def test_scoring_and_the_fits_import_without_gymnasium():
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "True"
+
+
+def test_gymnasium_make_after_importing_the_package():
+    """``import exploratory`` registers the environment when gymnasium is installed."""
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import exploratory, gymnasium\n"
+            "env = gymnasium.make('exploratory/LQ-v0')\n"
+            "print(env.observation_space.shape)\n",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "(1,)"

@@ -51,7 +51,7 @@ def test_hjb_residual_100_random_scalar_problems():
 
 
 def test_seed_k1_formula_is_wrong_and_ours_is_right(scalar_problem):
-    """eq. (a_1) as printed drops Q k2 (B + CD): its HJB residual is O(1); ours is ~1e-15."""
+    """eq. (37) as printed drops Q k2 (B + CD): its HJB residual is O(1); ours is ~1e-15."""
     p = scalar_problem
     sol = solve(p)
     A, B, C, D, R, N, P, Q = (float(getattr(p, k).ravel()[0]) for k in "ABCDRNPQ")

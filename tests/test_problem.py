@@ -115,7 +115,8 @@ def test_mixing_numbers_and_arrays_rejected():
     s = matrix_spec()
     s["rho"] = 1.0
     s["Q"] = 0.3
-    with pytest.raises(ParameterError, match="Q: a matrix problem needs every coefficient"):
+    msg = "Q: is a plain number, while A, B, C, D, M, R, N, P are arrays"
+    with pytest.raises(ParameterError, match=msg):
         LQProblem.from_dict(s)
 
 

@@ -2,8 +2,8 @@
 
 Run: ``python docs/derivations/check_seed_formulas.py`` (needs sympy; not a library dependency).
 
-1. The HJB residual of (HJB_second_case) with the printed eq. (a_1) and with the corrected k1.
-2. Appendix B's eq. (decay_condition): its second line, its third line as printed, the third
+1. The HJB residual of (32) with the printed eq. (37) and with the corrected k1.
+2. Appendix B's eq. (54): its second line, its third line as printed, the third
    line with squared denominators, and the identity -sqrt(discriminant)/(N - k2 D^2).
 3. Appendix C's explicit moment solutions (a)-(e), substituted into their ODE with sympy:
    a residual of 0 means the printed formula is right.

@@ -53,6 +53,20 @@ from .riccati import RiccatiSolution, solve_stochastic_are
 
 __version__ = "0.1.0"
 
+
+def _register_with_gymnasium() -> None:
+    """Register ``exploratory/LQ-v0`` when gymnasium is installed, so that
+    ``gymnasium.make("exploratory/LQ-v0")`` works after ``import exploratory``."""
+    import importlib.util
+
+    if importlib.util.find_spec("gymnasium") is not None:
+        from .learn.env import register_envs
+
+        register_envs()
+
+
+_register_with_gymnasium()
+
 __all__ = [
     "ExploratoryError",
     "NotAdmissibleError",

@@ -165,8 +165,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if not args.no_report:
         from .report import build_report
 
-        bar = ProgressBar("demo", enabled=None if not args.json else False)
-        report = build_report(p, args.out, quick=args.quick, progress=bar)
+        with ProgressBar("demo", enabled=None if not args.json else False, unit="section") as bar:
+            report = build_report(p, args.out, quick=args.quick, progress=bar)
     if args.json:
         out = {"problem": p.to_dict(), "solution": sol.to_dict(), "checks": checks}
         if report:
@@ -235,7 +235,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     p = problem_from_args(args)
     pol = _load_policy(args.policy, p)
     x0 = _parse_x0(args.x0, p)
-    bar = ProgressBar("simulate", enabled=None if not args.json else False)
+    bar = ProgressBar("simulate", enabled=None if not args.json else False, unit="block")
     res = mc_value(
         p,
         pol,
@@ -250,9 +250,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         threads=args.threads,
         progress=bar,
     )
+    bar.close()
+    code = 130 if res.interrupted else 0  # Ctrl-C: the paths done are reported, then 130
     if args.json:
         print(json.dumps(res.to_dict(), indent=2))
-        return 0
+        return code
     rows = [
         ("objective", res.objective),
         ("value (MC)", f"{res.value:.8g}  +/- {res.stderr:.2g} (1 s.e.)"),
@@ -281,9 +283,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{res.threads} threads, {res.seconds:.2f} s",
         ),
     ]
+    if res.interrupted:
+        rows.append(("interrupted", "by Ctrl-C: the figures above are of the paths done"))
     w = max(len(a) for a, _ in rows)
     print("\n".join(f"{a:<{w}}  {b}" for a, b in rows))
-    return 0
+    return code
 
 
 def _hjb_model(spec: dict[str, Any]):
@@ -316,7 +320,19 @@ def cmd_hjb(args: argparse.Namespace) -> int:
         raise UsageError("--config FILE is required")
     model, u = _hjb_model(load_config(args.config))
     domain = None if args.domain is None else (args.domain[0], args.domain[1])
-    sol = solve_hjb(model, domain=domain, points=args.points, u_grid=u, boundary=args.boundary)
+    bar = ProgressBar("hjb", enabled=None if not args.json else False, unit="step")
+    try:
+        sol = solve_hjb(
+            model,
+            domain=domain,
+            points=args.points,
+            u_grid=u,
+            boundary=args.boundary,
+            max_iter=args.max_iter,
+            progress=bar,
+        )
+    finally:
+        bar.close()
     if args.json:
         print(
             json.dumps(
@@ -361,11 +377,15 @@ def _learner_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _run_learner(p: LQProblem, args: argparse.Namespace, initial: LinearGaussianPolicy | None):
-    """Dispatch to the learner ``--algorithm`` names; returns its LearnResult."""
+    """Run the learner ``--algorithm`` names, with a progress bar; returns its LearnResult."""
+    with ProgressBar("learn", enabled=None if not args.json else False, unit="step") as bar:
+        return _dispatch(p, args, initial, bar)
+
+
+def _dispatch(p: LQProblem, args: argparse.Namespace, initial, bar: ProgressBar) -> Any:
     from .learn.env import LQVectorEnv
     from .learn.q_learning import QLearningConfig, q_learning
 
-    bar = ProgressBar("learn", enabled=None if not args.json else False)
     options = _learner_options(args)
     if args.algorithm != "q-learning" and (options or initial is not None):
         given = [f"--{k.replace('_', '-')}" for k in options] + (
@@ -450,8 +470,6 @@ def cmd_learn(args: argparse.Namespace) -> int:
             "pip install 'exploratory[learn]'"
         ) from None
     p = problem_from_args(args)
-    if args.steps < 100:
-        raise UsageError(f"--steps: must be at least 100, got {args.steps}")
     initial = None if args.initial_policy is None else _load_policy(args.initial_policy, p)
     if initial is not None and not isinstance(initial, LinearGaussianPolicy):
         raise UsageError("--initial-policy: must be a policy file (mean_gain, mean_offset, ...)")
@@ -510,7 +528,9 @@ def _print_learn(p: LQProblem, res: Any, out: dict[str, Any], dt: float) -> None
         f"|theta2 - theta2*| = {out['offset_error']:.3e}, phi/phi* = {out['variance_ratio']:.4f}"
     )
     for e in res.history:
-        if e.kind in ("retreat", "refused", "no-gibbs", "uncertain", "escape", "clipped"):
+        if e.kind in (
+            "retreat", "refused", "no-gibbs", "uncertain", "escape", "clipped", "interrupted"
+        ):  # fmt: skip
             print(f"  at {e.env_steps} steps, {e.kind}: {e.message}")
     if "network_gap_left" in out:
         print(
@@ -547,11 +567,50 @@ def _add_learner_options(lp: argparse.ArgumentParser) -> None:
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (``prog: error: reason (see --help)``), exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser(parent: Any, name: str | None = None, **kw: Any) -> argparse.ArgumentParser:
     kw.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
-    p = argparse.ArgumentParser(**kw) if parent is None else parent.add_parser(name, **kw)
+    if parent is None:
+        p = _Parser(**kw)
+    else:
+        p = parent.add_parser(name, **kw)
     p._negative_number_matcher = _NEGATIVE_NUMBER  # type: ignore[attr-defined]
     return p
+
+
+def _count(least: int, what: str):
+    """An argparse type: an integer >= least, also written 1e6 or 1_000_000."""
+
+    def parse(text: str) -> int:
+        try:
+            v = float(text.replace("_", ""))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not (np.isfinite(v) and v == int(v) and v >= least):
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+        return int(v)
+
+    return parse
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+SEED = _count(0, "an integer >= 0")
 
 
 def _solve_parser(sub: Any) -> None:
@@ -565,12 +624,17 @@ def _simulate_parser(sub: Any) -> None:
     mp = _parser(sub, "simulate", help="Monte Carlo value of a policy, with error bars")
     _add_problem_args(mp)
     mp.add_argument("--x0", required=True, help="initial state (comma-separated for n > 1)")
-    mp.add_argument("--paths", type=int, default=100_000, help="Monte Carlo paths")
-    mp.add_argument("--dt", type=float, default=0.01, help="time step")
     mp.add_argument(
-        "--horizon", type=float, default=None, help="truncation horizon T (default: 12/rho)"
+        "--paths",
+        type=_count(1, "a whole number >= 1"),
+        default=100_000,
+        help="Monte Carlo paths (antithetic pairs: an even number)",
     )
-    mp.add_argument("--seed", type=int, default=0, help="seed of the random streams (>= 0)")
+    mp.add_argument("--dt", type=_positive, default=0.01, help="time step")
+    mp.add_argument(
+        "--horizon", type=_positive, default=None, help="truncation horizon T (default: 12/rho)"
+    )
+    mp.add_argument("--seed", type=SEED, default=0, help="seed of the random streams (>= 0)")
     mp.add_argument("--policy", default="optimal", help="optimal | classical | POLICY.json")
     mp.add_argument(
         "--mode",
@@ -580,7 +644,10 @@ def _simulate_parser(sub: Any) -> None:
     )
     mp.add_argument("--scheme", default="euler", choices=["euler", "milstein"], help="scheme")
     mp.add_argument(
-        "--threads", type=int, default=None, help="threads (default: all cores; same result)"
+        "--threads",
+        type=_count(1, "a whole number >= 1"),
+        default=None,
+        help="threads (default: all cores; the result does not depend on it)",
     )
     mp.add_argument("--no-antithetic", action="store_true", help="plain Monte Carlo")
     mp.add_argument("--json", action="store_true", help="print one JSON object")
@@ -604,7 +671,15 @@ def _hjb_parser(sub: Any) -> None:
         help="the truncated state domain (default: from a first pass, covering the optimal "
         "state's stationary law; docs/hjb.md)",
     )
-    hp.add_argument("--points", type=int, default=1601, help="grid nodes")
+    hp.add_argument(
+        "--points", type=_count(5, "a whole number >= 5"), default=1601, help="grid nodes"
+    )
+    hp.add_argument(
+        "--max-iter",
+        type=_count(1, "a whole number >= 1"),
+        default=200,
+        help="at most this many policy-iteration steps",
+    )
     hp.add_argument(
         "--boundary",
         choices=("auto", "quadratic", "equation"),
@@ -619,9 +694,12 @@ def _hjb_parser(sub: Any) -> None:
 def _learn_parser(sub: Any) -> None:
     lp = _parser(sub, "learn", help="learn the optimal policy from the black-box environment")
     _add_problem_args(lp)
-    lp.add_argument("--seed", type=int, default=0, help="seed of the run (>= 0)")
-    lp.add_argument("--steps", type=int, default=20_000, help="environment steps")
-    lp.add_argument("--dt", type=float, default=0.01, help="the environment's time step")
+    lp.add_argument("--seed", type=SEED, default=0, help="seed of the run (>= 0)")
+    lp.add_argument(
+        "--steps", type=_count(100, "a whole number >= 100"), default=20_000,
+        help="environment steps",
+    )  # fmt: skip
+    lp.add_argument("--dt", type=_positive, default=0.01, help="the environment's time step")
     lp.add_argument(
         "--algorithm",
         default="q-learning",
@@ -635,11 +713,11 @@ def _learn_parser(sub: Any) -> None:
         "Kleinman's policy iteration needs (default: N(0, init_variance))",
     )
     lp.add_argument(
-        "--horizon", type=float, default=None, metavar="T",
+        "--horizon", type=_positive, default=None, metavar="T",
         help="the environment's episode length (default: 1/rho)",
     )  # fmt: skip
     lp.add_argument(
-        "--action-scale", type=float, default=20.0, metavar="S",
+        "--action-scale", type=_positive, default=20.0, metavar="S",
         help="the environment's action bound: u is clipped to [-S, S]",
     )  # fmt: skip
     _add_learner_options(lp)
@@ -688,6 +766,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ExploratoryError, UsageError) as e:
         print(f"exploratory {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C where no partial result can be given
+        print(f"\nexploratory {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

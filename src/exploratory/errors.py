@@ -4,7 +4,7 @@ Every error raised for bad input is an :class:`ExploratoryError`, a subclass of
 :class:`ValueError`. Its message names the parameter (or condition), states the condition that
 was broken, and cites the part of the seed paper that needs it, e.g.::
 
-    rho: must be > 0, got -1.0 (the discounted objective (LQ-V), Section 4)
+    rho: must be > 0, got -1.0 (the discounted objective (23), Section 4)
 """
 
 from __future__ import annotations

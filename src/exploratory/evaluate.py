@@ -1,6 +1,6 @@
 """Exact value and admissibility of linear-Gaussian feedback policies, from moment equations.
 
-Under the feedback pi(. ; x) = N(K x + k, Sigma) the exploratory state (eq. (LQ_dynamics), and
+Under the feedback pi(. ; x) = N(K x + k, Sigma) the exploratory state (eq. (22), and
 its matrix form) is a linear SDE with drift A_bar x + B k, A_bar = A + B K, and
 sigma~ sigma~' = sum_j (C_bar_j x + d_j)(C_bar_j x + d_j)' + D_j Sigma D_j', with
 C_bar_j = C_j + D_j K, d_j = D_j k. Its first and second moments mu(t) = E[X_t] and
@@ -28,7 +28,7 @@ tests use it to check them. The seed's explicit solutions of these ODEs (Appendi
 exponential and the Laplace transform cover every case at once.
 
 For a :class:`~exploratory.policy.DiracPolicy` the value is the classical, entropy-free one
-(eq. (LQ_classical_V)), and the result says so.
+(eq. (44)), and the result says so.
 """
 
 from __future__ import annotations
@@ -134,8 +134,8 @@ class PolicyEvaluation:
 
     Attributes:
         problem: the problem.
-        objective: ``"entropy-regularised"`` (eq. (LQ-V)), ``"classical (entropy-free)"`` for a
-            Dirac policy (eq. (LQ_classical_V)), or ``"reward only (entropy excluded)"``.
+        objective: ``"entropy-regularised"`` (eq. (23)), ``"classical (entropy-free)"`` for a
+            Dirac policy (eq. (44)), or ``"reward only (entropy excluded)"``.
         admissible: conditions (iv)-(v) of §4 hold (second moments grow slower than e^{rho t}).
         growth_rate: the largest real part of the eigenvalues of the moment ODE for
             (E[X], E[XX']), i.e. without the constant mode (admissible iff < rho).
@@ -214,7 +214,7 @@ def evaluate_policy(
         policy: a :class:`LinearGaussianPolicy` (entropy-regularised value) or
             :class:`DiracPolicy` (classical value).
         include_entropy: False gives the reward-only part of a Gaussian policy's value (the term
-            in brackets of the exploration cost, eq. (exploration_cost)).
+            in brackets of the exploration cost, eq. (47)).
 
     Example:
         >>> from exploratory import LQProblem, LinearGaussianPolicy, evaluate_policy

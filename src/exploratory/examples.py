@@ -19,7 +19,7 @@ __all__ = [
 ]
 
 #: The demo's problem: every coefficient non-zero (Q != 0 and B + CD != 0, where the seed's
-#: printed k1 of eq. (a_1) is visibly wrong).
+#: printed k1 of eq. (37) is visibly wrong).
 DEMO: dict[str, float] = {
     "A": -0.5,
     "B": 1.0,

@@ -1,6 +1,6 @@
 """Numerical solver of the stationary exploratory HJB equation for scalar problems (§3).
 
-The equation (HJB) with the Gibbs maximiser (optimizer) substituted is the "soft-max" form
+The equation (14) with the Gibbs maximiser (17) substituted is the "soft-max" form
 
 .. math:: \\rho v(x) = \\lambda \\ln \\int_U \\exp\\big((r(x,u) + \\tfrac12\\sigma^2(x,u) v''(x)
           + b(x,u) v'(x))/\\lambda\\big)\\,du =: H(x, v', v'').
@@ -91,7 +91,7 @@ __all__ = [
     "quadrature_hamiltonian",
 ]
 
-_REF = "Section 3, eq. (HJB)"
+_REF = "Section 3, eq. (14)"
 
 
 @dataclass(frozen=True)
@@ -157,7 +157,7 @@ def gaussian_hamiltonian(
             "r2 + D^2 v''/2",
             f"must be < 0 for the Gibbs maximiser to be Gaussian; it is {a2[i]:.3g} at x = "
             f"{np.atleast_1d(x)[i]:.4g}",
-            "Remark 1, eq. (pi_new_add_2)",
+            "Remark 1, eq. (31)",
         )
     a1 = r1 + C * D * d2v + B * dv
     a0 = r0 + 0.5 * C * C * d2v + A * dv
@@ -280,7 +280,7 @@ def _residual(m, kind, u, x, v, h, boundary: str) -> float:
     return float(np.max(np.abs(r)) / max(1.0, float(np.max(np.abs(m.rho * v)))))
 
 
-def _iterate(m, kind, u, x, boundary, tol, max_iter):
+def _iterate(m, kind, u, x, boundary, tol, max_iter, progress=None):
     """Pseudo-transient policy iteration (module docstring): (v, history, status), the status
     ``"converged"`` (update <= tol), ``"stalled"`` (at the round-off floor, above tol) or
     ``"not converged"``."""
@@ -314,6 +314,8 @@ def _iterate(m, kind, u, x, boundary, tol, max_iter):
             # the round-off floor: as far as the grid allows, unless a finer tol was asked
             return v, history, "converged" if tol is None else "stalled"
         prev = step
+        if progress:
+            progress(len(history), max_iter)
     return v, history, "not converged"
 
 
@@ -369,6 +371,7 @@ def solve_hjb(
     tol: float | None = None,
     max_iter: int = 200,
     require_convergence: bool = True,
+    progress: Any = None,
 ) -> HJBSolution:
     """Solve rho v = H(x, v', v'') on ``domain`` with ``points`` nodes (see the module docstring).
 
@@ -387,6 +390,7 @@ def solve_hjb(
             grown to plain policy iteration. Default: 1e-10, or the round-off floor of the
             grid if that is reached first; an explicit tol below the floor ends ``stalled``.
         max_iter: at most this many steps.
+        progress: called as ``progress(steps_done, max_iter)`` after each accepted step.
         require_convergence: raise if the iteration has not converged (otherwise return the
             last iterate with ``converged=False``).
 
@@ -409,8 +413,9 @@ def solve_hjb(
     K = DEFAULT_POINTS if points is None else points
     if not isinstance(K, (int, np.integer)) or isinstance(K, bool) or K < 5:
         raise ParameterError("points", f"must be an integer >= 5, got {points!r}")
+    _check_size(int(K), None if u is None else u.size)
     x = np.linspace(lo, hi, int(K))
-    v, history, status = _iterate(m, kind, u, x, boundary, tol, max_iter)
+    v, history, status = _iterate(m, kind, u, x, boundary, tol, max_iter, progress)
     if status == "not converged" and require_convergence:
         raise NotSolvableError(
             "policy iteration", _no_convergence(history, boundary, max_iter), _REF
@@ -452,9 +457,29 @@ def _no_convergence(history, boundary: str, max_iter: int) -> str:
         "closed-loop multiplicative noise is strong; if the problem is quadratic far out, pass "
         'boundary="quadratic" (exploratory hjb --boundary quadratic), else widen the domain'
         if boundary == "equation"
-        else "widen the domain, or raise max_iter"
+        else "widen the domain, or raise max_iter (exploratory hjb --max-iter)"
     )
     return f"did not converge in {max_iter} steps ({last}): {hint}"
+
+
+#: The most grid nodes, and grid nodes x control nodes, of one solve (memory and time).
+MAX_POINTS, MAX_NODES = 10**6, 5 * 10**7
+
+
+def _check_size(points: int, controls: int | None) -> None:
+    if points > MAX_POINTS:
+        raise ParameterError(
+            "points",
+            f"must be at most {MAX_POINTS:.0e}, got {points}: the scheme is second order, so "
+            "1601 points already give errors near 1e-6 (docs/hjb.md)",
+        )
+    if controls is not None and points * controls > MAX_NODES:
+        raise ParameterError(
+            "points",
+            f"points x control nodes = {points} x {controls} exceeds {MAX_NODES:.0e} (each step "
+            f"evaluates the Gibbs density at every pair, {points * controls * 8 / 1e9:.2g} GB): "
+            "fewer points or fewer control nodes",
+        )
 
 
 def _checked_domain(domain: Any) -> tuple[float, float]:

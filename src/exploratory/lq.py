@@ -3,10 +3,10 @@
 * Theorem 2 -- state-independent reward (M = R = P = 0): V is the constant
   Q'N^{-1}Q/(2 rho) + lam/(2 rho) (m ln(2 pi e lam) - ln det N - m), pi* = N(-N^{-1}Q, lam N^{-1}).
 * Theorem 4 -- the general scalar problem: v(x) = 1/2 k2 x^2 + k1 x + k0 with k2 a root of the
-  quadratic (anzats_a_2). Both roots are computed stably and each gets a status; the solution
+  quadratic (33). Both roots are computed stably and each gets a status; the solution
   is the root with N - k2 D^2 > 0 whose Gaussian candidate is admissible (at most one is: the
   closed-loop mean-square rate equals f'(k2)/(N - k2 D^2), see ``docs/theory.md``). k1 is
-  computed from the *corrected* eq. (a_1) (the printed one drops Q k2 (B + CD); see
+  computed from the *corrected* eq. (37) (the printed one drops Q k2 (B + CD); see
   ``docs/departures.md``).
 * The multi-dimensional generalisation -- K2 from :func:`~exploratory.riccati.solve_stochastic_are`.
 * §5.1 -- the classical problem; Theorem 7 -- maps between the two solutions;
@@ -57,7 +57,7 @@ def _out(a: np.ndarray, scalar: bool) -> Any:
 # The quadratic for k2 (scalar)
 # ---------------------------------------------------------------------------------------------
 def k2_quadratic(problem: LQProblem) -> tuple[float, float, float]:
-    """Coefficients (a, b, c) of f(k2) = a k2^2 + b k2 + c = 0, eq. (anzats_a_2) times N - k2 D^2.
+    """Coefficients (a, b, c) of f(k2) = a k2^2 + b k2 + c = 0, eq. (33) times N - k2 D^2.
 
     a = (B + CD)^2 + (rho - 2A - C^2) D^2,  b = -((rho - 2A - C^2) N + 2(B + CD) R - D^2 M),
     c = R^2 - M N.
@@ -116,7 +116,7 @@ class K2Root:
 
 
 def k2_roots(problem: LQProblem) -> tuple[K2Root, ...]:
-    """Both real roots of (anzats_a_2), each with its status (scalar problems)."""
+    """Both real roots of (33), each with its status (scalar problems)."""
     _require_scalar(problem, "k2_roots")
     A, B, C, D, R, N = (float(getattr(problem, k).reshape(-1)[0]) for k in "ABCDRN")
     a, b, c = k2_quadratic(problem)
@@ -212,7 +212,7 @@ class ClassicalSolution:
 
     @property
     def policy(self) -> DiracPolicy:
-        """The optimal classical feedback as a Dirac policy (eq. (classical_optimal_feedback))."""
+        """The optimal classical feedback as a Dirac policy (eq. (46))."""
         return DiracPolicy(self.gain, self.offset)
 
     def value(self, x: Any) -> Any:
@@ -236,7 +236,7 @@ class ExploratorySolution:
     Attributes:
         problem: the problem solved.
         k2, k1, k0: the value function's coefficients (the seed's k2, k1, k0 when scalar).
-        policy: the optimal :class:`LinearGaussianPolicy` (eq. (Gaussian_verified)).
+        policy: the optimal :class:`LinearGaussianPolicy` (eq. (40)).
         classical: the classical solution (§5.1), with the same k2 and k1 (Theorem 7).
         theorem: which result gave it: ``"Theorem 2"``, ``"Theorem 4"`` or
             ``"Riccati (matrix Theorem 4)"``.
@@ -276,7 +276,7 @@ class ExploratorySolution:
         return float(g) if np.ndim(g) == 0 else g
 
     def hjb_residual(self, x: Any) -> Any:
-        """rho V(x) - sup_pi [ ... ] of the HJB equation (HJB), via the Gaussian Hamiltonian."""
+        """rho V(x) - sup_pi [ ... ] of the HJB equation (14), via the Gaussian Hamiltonian."""
         H = lq_hamiltonian(self.problem, x, self.gradient(x), self.k2)
         out = self.problem.rho * np.asarray(self.value(x)) - H.value
         return float(out) if np.ndim(out) == 0 else out
@@ -346,14 +346,14 @@ def _assemble(
     riccati: RiccatiSolution | None = None,
     k1_zero: bool = False,
 ) -> ExploratorySolution:
-    """Everything that follows from K2: gain, k1 (corrected eq. (a_1)), k0, policy, classical."""
+    """Everything that follows from K2: gain, k1 (corrected eq. (37)), k0, policy, classical."""
     p = problem
     S = p.B.T @ K2 + np.einsum("jai,ab,jbc->ic", p.D, K2, p.C) - p.R.T
     N_eff = p.N - np.einsum("jai,ab,jbc->ic", p.D, K2, p.D)
     K = np.linalg.solve(N_eff, S)
     if k1_zero:
         k1 = np.zeros(p.n)
-    else:  # (rho I - (A + BK)') k1 = -(P + K'Q): eq. (a_1), corrected
+    else:  # (rho I - (A + BK)') k1 = -(P + K'Q): eq. (37), corrected
         k1 = np.linalg.solve(p.rho * np.eye(p.n) - (p.A + p.B @ K).T, -(p.P + K.T @ p.Q))
     g = p.B.T @ k1 - p.Q
     offset = np.linalg.solve(N_eff, g)
@@ -390,7 +390,7 @@ def solve(problem: LQProblem, *, initial_gain: Any = None) -> ExploratorySolutio
 
     * M = R = P = 0: Theorem 2, whatever the dynamics (condition (iv) is waived, as in the
       seed's footnote), provided N > 0.
-    * Scalar: Theorem 4 with the admissible root of (anzats_a_2); the seed's conditions are
+    * Scalar: Theorem 4 with the admissible root of (33); the seed's conditions are
       reported in ``conditions`` but not required.
     * Matrix: the stabilising solution of the stochastic Riccati equation.
 
@@ -420,8 +420,7 @@ def solve(problem: LQProblem, *, initial_gain: Any = None) -> ExploratorySolutio
         if not roots:
             raise NotSolvableError(
                 "k2",
-                "the quadratic (anzats_a_2) has no real root: the HJB equation has no "
-                "quadratic solution",
+                "the quadratic (33) has no real root: the HJB equation has no quadratic solution",
                 "Theorem 4",
             )
         good = [i for i, r in enumerate(roots) if r.admissible]
@@ -562,7 +561,7 @@ def vanishing_exploration(problem: LQProblem, lams: Any, x: Any) -> VanishingExp
 
 @dataclass(frozen=True)
 class OptimalStateSDE:
-    """The optimal exploratory state SDE (eq. (second_state_dynamics); Remark 5's notation).
+    """The optimal exploratory state SDE (eq. (41); Remark 5's notation).
 
     Scalar: dX = (A~ X + B~) dt + sqrt((C~1 X + C~2)^2 + D~) dW, with A~ = A + B theta1,
     B~ = B theta2, C~1 = C + D theta1, C~2 = D theta2, D~ = D^2 phi (theta1, theta2, phi: the

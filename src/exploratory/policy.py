@@ -6,7 +6,7 @@ A feedback policy maps a state x to a density pi(. ; x) on the action space. The
   conclusion (theta1 = K, theta2 = k, phi = Sigma);
 * :class:`GaussianPolicy` -- N(mu(x), Sigma(x)) with arbitrary state dependence (Remark 1);
 * :class:`DiracPolicy` -- the classical feedback u = K x + k as a Dirac measure (footnote in §2);
-* :class:`GridPolicy` -- a density tabulated on a control grid (the Gibbs form (optimizer)).
+* :class:`GridPolicy` -- a density tabulated on a control grid (the Gibbs form (17)).
 
 Shapes: for a matrix problem states are (..., n) and actions (..., m), covariances (..., m, m).
 A *scalar* policy (n = m = 1, built from plain numbers) takes and returns arrays without the
@@ -177,7 +177,7 @@ def _linear_parts(mean_gain: Any, mean_offset: Any) -> tuple[np.ndarray, np.ndar
 
 
 class LinearGaussianPolicy(Policy):
-    """The linear-Gaussian feedback N(u | K x + k, Sigma) (eq. (Gaussian_verified)).
+    """The linear-Gaussian feedback N(u | K x + k, Sigma) (eq. (40)).
 
     In the seed's notation for the scalar case:
     ``mean_gain`` = theta1 = (k2(B+CD) - R)/(N - k2 D^2),
@@ -245,6 +245,20 @@ class LinearGaussianPolicy(Policy):
         missing = [k for k in ("mean_gain", "mean_offset", "covariance") if k not in d]
         if missing:
             raise ParameterError(",".join(missing), "missing key(s) of the policy file")
+        for k in ("mean_gain", "mean_offset", "covariance"):
+            v = d[k]
+            bad = isinstance(v, (bool, str)) or v is None
+            if not bad:
+                try:
+                    arr = np.asarray(v, dtype=float)
+                except (TypeError, ValueError):
+                    bad = True
+                else:
+                    bad = not np.all(np.isfinite(arr))
+            if bad:
+                raise ParameterError(
+                    k, f"must be a finite number or nested lists of numbers, got {v!r}"
+                )
         return cls(d["mean_gain"], d["mean_offset"], d["covariance"])
 
     def __repr__(self) -> str:
@@ -300,7 +314,7 @@ class DiracPolicy(Policy):
     """The classical feedback u = K x + k embedded as a Dirac measure (footnote of §2).
 
     Its covariance is zero and its differential entropy is -inf; a Dirac policy is evaluated
-    with the classical, entropy-free objective (eq. (classical)).
+    with the classical, entropy-free objective (eq. (2)).
     """
 
     def __init__(self, gain: Any, offset: Any) -> None:
@@ -332,7 +346,7 @@ class DiracPolicy(Policy):
 
 
 class GridPolicy(Policy):
-    """A one-dimensional action density tabulated on a control grid (the Gibbs form (optimizer)).
+    """A one-dimensional action density tabulated on a control grid (the Gibbs form (17)).
 
     The density is *piecewise constant* on the cells of the grid: node u_i owns the cell between
     the midpoints to its neighbours (the end cells extend half a spacing beyond the end nodes),

@@ -1,13 +1,13 @@
 """Problem specifications: the LQ problem of Section 4 and a general controlled diffusion.
 
-The classical controlled dynamics (eq. (classical_state), and (LQ_SDE) in the LQ case) are
+The classical controlled dynamics (eq. (1), and (19) in the LQ case) are
 
 .. math::
 
     dx_t = (A x_t + B u_t)\\,dt + \\sum_{j=1}^{d} (C_j x_t + D_j u_t)\\,dW^j_t,
 
 with reward :math:`r(x,u) = -(\\tfrac12 x'Mx + x'Ru + \\tfrac12 u'Nu + P'x + Q'u)` (eq.
-(LQ_general_reward)), discount ``rho`` (:math:`\\rho`) and temperature ``lam`` (:math:`\\lambda`).
+(20)), discount ``rho`` (:math:`\\rho`) and temperature ``lam`` (:math:`\\lambda`).
 The scalar problem of the seed is the case n = m = d = 1 given with plain numbers; it returns
 plain floats everywhere.
 """
@@ -33,11 +33,66 @@ __all__ = [
 #: The keys a problem specification must have, in the seed's notation.
 LQ_KEYS: tuple[str, ...] = ("A", "B", "C", "D", "M", "R", "N", "P", "Q", "rho", "lam")
 
-_SPEC = "problem specification, eqs. (LQ_SDE)-(LQ_general_reward)"
+_SPEC = "problem specification, eqs. (19)-(20)"
 
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _kind(v: Any) -> str:
+    """'number', 'array' (a nested list or array of numbers) or 'other' (str, bool, None...)."""
+    if _is_number(v):
+        return "number"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        try:
+            arr = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            return "other"
+        return "array" if arr.dtype != bool and not _has_bool(v) else "other"
+    return "other"
+
+
+def _has_bool(v: Any) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return True
+    if isinstance(v, np.ndarray):
+        return v.dtype == bool
+    return isinstance(v, (list, tuple)) and any(_has_bool(x) for x in v)
+
+
+def _check_kinds(coeffs: Mapping[str, Any]) -> None:
+    """Name the first coefficient that is neither a number nor an array of numbers."""
+    for k, v in coeffs.items():
+        if _kind(v) == "other":
+            raise ParameterError(
+                k,
+                f"must be a number (scalar problem) or nested lists of numbers (matrix "
+                f"problem), got {v!r} of type {type(v).__name__}",
+                _SPEC,
+            )
+
+
+def _mixed(coeffs: Mapping[str, Any], scalar_flags: list[bool]) -> None:
+    """Refuse numbers mixed with arrays, naming the coefficients of the smaller group."""
+    numbers = [k for k, f in zip(coeffs, scalar_flags) if f]
+    arrays = [k for k, f in zip(coeffs, scalar_flags) if not f]
+    if len(arrays) <= len(numbers):
+        raise ParameterError(
+            ",".join(arrays),
+            f"{'is an array' if len(arrays) == 1 else 'are arrays'}, while "
+            f"{', '.join(numbers)} are plain numbers: a scalar problem takes every "
+            "one of A..Q as a number (write -0.5, not [[-0.5]]), a matrix problem every one as an "
+            "array",
+            _SPEC,
+        )
+    raise ParameterError(
+        ",".join(numbers),
+        f"{'is a plain number' if len(numbers) == 1 else 'are plain numbers'}, while "
+        f"{', '.join(arrays)} are arrays: a matrix problem takes every one "
+        "of A..Q as an array (e.g. [[-0.5]] for A, [-0.5] for P)",
+        _SPEC,
+    )
 
 
 def _as_array(name: str, value: Any, ndim: int) -> np.ndarray:
@@ -134,11 +189,12 @@ class LQProblem:
     is_scalar: bool = field(init=False)
 
     def __post_init__(self) -> None:
-        rho = _positive_scalar("rho", self.rho, "the discounted objective (LQ-V) needs rho > 0")
+        rho = _positive_scalar("rho", self.rho, "the discounted objective (23) needs rho > 0")
         lam = _positive_scalar(
-            "lam", self.lam, "the entropy-regularised objective (entropy_goal) needs lam > 0"
+            "lam", self.lam, "the entropy-regularised objective (12) needs lam > 0"
         )
         coeffs = {k: getattr(self, k) for k in LQ_KEYS[:9]}
+        _check_kinds(coeffs)
         scalar_flags = [_is_number(v) for v in coeffs.values()]
         if all(scalar_flags):
             arrs = {
@@ -158,13 +214,7 @@ class LQProblem:
             is_scalar = True
         else:
             if any(scalar_flags):
-                mixed = [k for k, f in zip(coeffs, scalar_flags) if f]
-                raise ParameterError(
-                    ",".join(mixed),
-                    "a matrix problem needs every coefficient as an array; give all of "
-                    "A..Q as plain numbers for the scalar problem",
-                    _SPEC,
-                )
+                _mixed(coeffs, scalar_flags)
             arrs = self._matrix_arrays(coeffs)
             is_scalar = False
         for k, v in arrs.items():
@@ -301,7 +351,7 @@ class LQProblem:
 
     # -- the model as functions (used by the general exploratory operators) --------------------
     def reward(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """r(x, u) of eq. (LQ_general_reward), vectorised: x (..., n), u (..., m) -> (...)."""
+        """r(x, u) of eq. (20), vectorised: x (..., n), u (..., m) -> (...)."""
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
         return -(
@@ -382,11 +432,9 @@ class ControlledDiffusion:
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
                 raise ParameterError(name, f"must be a positive integer, got {v!r}", "Section 2")
         object.__setattr__(
-            self, "rho", _positive_scalar("rho", self.rho, "the discounted objective (2.5)")
+            self, "rho", _positive_scalar("rho", self.rho, "the discounted objective (12)")
         )
-        object.__setattr__(
-            self, "lam", _positive_scalar("lam", self.lam, "the objective (entropy_goal)")
-        )
+        object.__setattr__(self, "lam", _positive_scalar("lam", self.lam, "the objective (12)"))
 
 
 def _poly(name: str, coeffs: Any) -> Callable[[np.ndarray], np.ndarray]:
@@ -429,8 +477,8 @@ class ControlLQProblem:
         for name in ("A", "B", "C", "D", "r2", "r1", "r0"):
             if not callable(getattr(self, name)):
                 raise ParameterError(name, "must be a callable of the state x", "Remark 1")
-        object.__setattr__(self, "rho", _positive_scalar("rho", self.rho, "the objective (LQ-V)"))
-        object.__setattr__(self, "lam", _positive_scalar("lam", self.lam, "the objective (LQ-V)"))
+        object.__setattr__(self, "rho", _positive_scalar("rho", self.rho, "the objective (23)"))
+        object.__setattr__(self, "lam", _positive_scalar("lam", self.lam, "the objective (23)"))
 
     @classmethod
     def from_polynomials(cls, spec: Mapping[str, Any]) -> ControlLQProblem:

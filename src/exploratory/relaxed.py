@@ -1,6 +1,6 @@
 """The exploratory (relaxed) formulation of §2-§3: b~, sigma~, r~, entropy, and the Gibbs maximiser.
 
-For a policy pi(. ; x) the exploratory coefficients are (eqs. (drift), (volatility), (reward))
+For a policy pi(. ; x) the exploratory coefficients are (eqs. (7), (8), (11))
 
 .. math::
 
@@ -21,13 +21,13 @@ How the integrals are computed:
   integral against the policy's piecewise-constant histogram by O(h^2) (e.g. h^2/12 in the
   variance).
 
-Only sigma~ sigma~' is determined by the relaxed control (eq. (volatility) and its matrix form).
+Only sigma~ sigma~' is determined by the relaxed control (eq. (8) and its matrix form).
 :func:`exploratory_volatility` returns one factor of it, chosen as follows (``docs/theory.md``):
 
 * LQ with a Gaussian policy: the structured factor [C_j x + D_j mu  (j = 1..d) | D_j L (j = 1..d)]
   with L the Cholesky factor of Sigma. It needs d(1 + m) Brownian motions, is linear in x, and
   costs no matrix root per state. For the scalar problem it is the vector
-  (Cx + D mu, D sqrt(Sigma)), whose Euclidean norm is the seed's sigma~ of eq. (LQ_dynamics).
+  (Cx + D mu, D sqrt(Sigma)), whose Euclidean norm is the seed's sigma~ of eq. (22).
 * Otherwise: the symmetric positive semi-definite square root of sigma~ sigma~', an n x n matrix
   (n Brownian motions); for n = 1 this is the seed's sigma~ = sqrt(int sigma^2 pi du).
 """
@@ -108,7 +108,7 @@ def _drift_arr(model: Model, policy: Policy, xs: np.ndarray, order: int = 20) ->
 
 
 def exploratory_drift(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
-    """b~(x, pi) = int b(x, u) pi(u; x) du (eq. (drift)); shape (..., n), float for scalar."""
+    """b~(x, pi) = int b(x, u) pi(u; x) du (eq. (7)); shape (..., n), float for scalar."""
     return policy._vec_out(_drift_arr(model, policy, _states(model, policy, x), order))
 
 
@@ -127,9 +127,9 @@ def _diffusion_sq_arr(model: Model, policy: Policy, xs: np.ndarray, order: int =
 
 
 def exploratory_diffusion_sq(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
-    """sigma~ sigma~'(x, pi) = int sigma sigma'(x, u) pi(u; x) du (eq. (volatility) squared).
+    """sigma~ sigma~'(x, pi) = int sigma sigma'(x, u) pi(u; x) du (eq. (8) squared).
 
-    Shape (..., n, n); for a scalar problem the float sigma~^2 of eq. (LQ_dynamics).
+    Shape (..., n, n); for a scalar problem the float sigma~^2 of eq. (22).
     """
     return policy._mat_out(_diffusion_sq_arr(model, policy, _states(model, policy, x), order))
 
@@ -138,7 +138,7 @@ def exploratory_volatility(model: Model, policy: Policy, x: Any, *, order: int =
     """A factor sigma~ of sigma~ sigma~' (see the module docstring for the factor chosen).
 
     Returns (..., n, k): k = d(1 + m) for an LQ problem with a Gaussian policy, k = n otherwise.
-    For a scalar LQ problem, the float sigma~ = sqrt(sigma~^2) of eq. (LQ_dynamics).
+    For a scalar LQ problem, the float sigma~ = sqrt(sigma~^2) of eq. (22).
     """
     xs = _states(model, policy, x)
     if _lq_closed_form(model, policy):
@@ -172,14 +172,14 @@ def _reward_arr(model: Model, policy: Policy, xs: np.ndarray, order: int = 20) -
 
 
 def exploratory_reward(model: Model, policy: Policy, x: Any, *, order: int = 20) -> Any:
-    """r~(x, pi) = int r(x, u) pi(u; x) du (eq. (reward)); the entropy bonus is separate."""
+    """r~(x, pi) = int r(x, u) pi(u; x) du (eq. (11)); the entropy bonus is separate."""
     out = _reward_arr(model, policy, _states(model, policy, x), order)
     return float(out) if np.ndim(out) == 0 else out
 
 
 @dataclass(frozen=True)
 class LQHamiltonian:
-    """The maximised Hamiltonian of the HJB equation (HJB) for an LQ problem.
+    """The maximised Hamiltonian of the HJB equation (14) for an LQ problem.
 
     Attributes:
         value: sup over pi of [r~ + lam H(pi) + b~'grad + 1/2 tr(sigma~ sigma~' hess)], (...).
@@ -193,12 +193,12 @@ class LQHamiltonian:
 
 
 def lq_hamiltonian(problem: LQProblem, x: Any, grad: Any, hess: Any) -> LQHamiltonian:
-    """The Gaussian maximiser of the HJB right-hand side for given v', v'' (eq. (pi_new_add_2)).
+    """The Gaussian maximiser of the HJB right-hand side for given v', v'' (eq. (31)).
 
     With N_eff = N - sum_j D_j' hess D_j and beta = sum_j D_j' hess C_j x + B' grad - R'x - Q,
     the maximiser is N(N_eff^{-1} beta, lam N_eff^{-1}) and the maximum is
     1/2 beta'N_eff^{-1}beta + lam/2 (m ln(2 pi lam) - ln det N_eff) - 1/2 x'Mx - P'x
-    + 1/2 sum_j x'C_j' hess C_j x + x'A' grad (eq. (HJB_second_case) and its matrix form).
+    + 1/2 sum_j x'C_j' hess C_j x + x'A' grad (eq. (32) and its matrix form).
 
     Arrays: x (..., n), grad (..., n), hess (..., n, n); scalars for a scalar problem.
 
@@ -241,7 +241,7 @@ def gibbs_policy(
     d2v: Callable[[np.ndarray], np.ndarray],
     u_grid: Any,
 ) -> GridPolicy:
-    """The Gibbs maximiser (optimizer) of §3 on a control grid, for given v' and v''.
+    """The Gibbs maximiser (17) of §3 on a control grid, for given v' and v''.
 
     pi*(u; x) is proportional to
     exp((r(x,u) + 1/2 tr(sigma sigma'(x,u) v''(x)) + b(x,u)'v'(x)) / lam),

@@ -35,7 +35,7 @@ from ..problem import LQProblem
 from .collect import collect, explore, start
 from .dynamics import fit_dynamics
 from .result import Event, LearnResult, Progress
-from .transitions import Transitions, quadratic_monomials
+from .transitions import Transitions, check_budget, quadratic_monomials
 
 if TYPE_CHECKING:
     from .env import LQVectorEnv
@@ -107,6 +107,7 @@ def plug_in(
     """Estimate the model from the environment, then solve it (module docstring)."""
     cfg = config or PlugInConfig()
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+    check_budget(cfg.steps, n, m)
     ro = start(env, cfg.seed)
     pol = LinearGaussianPolicy(np.zeros((m, n)), np.zeros(m), cfg.explore_variance * np.eye(m))
     data = Transitions.empty(n, m)

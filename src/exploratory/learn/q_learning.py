@@ -45,8 +45,8 @@ from ..policy import LinearGaussianPolicy
 from .collect import collect, explore, start
 from .critic import INCREMENTS, Increment, QCritic, fit_critic
 from .dynamics import DynamicsFit, fit_dynamics
-from .result import Event, LearnResult, Progress
-from .transitions import Transitions
+from .result import EVENT_KINDS, Event, LearnResult, Progress
+from .transitions import Transitions, check_budget
 
 if TYPE_CHECKING:
     from .env import LQVectorEnv
@@ -164,6 +164,7 @@ def q_learning(
     cfg = config or QLearningConfig()
     cfg.check(env.num_envs)
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+    check_budget(cfg.steps, n, m)
     ro = start(env, cfg.seed)
     pol = initial_policy or LinearGaussianPolicy(
         np.zeros((m, n)), np.zeros(m), cfg.init_variance * np.eye(m)
@@ -171,20 +172,24 @@ def q_learning(
     first, visited, events = pol, [pol], []
     data = Transitions.empty(n, m)
     budgets = _schedule(cfg, env.num_envs)
-    for k, budget in enumerate(budgets):
-        seen = collect(ro, explore(pol, cfg.explore_variance), budget, data)
-        events += _collect_events(seen, ro.steps, env.action_scale, pol)
-        fit = fit_dynamics(data, env.dt)
-        if k == 0:
-            _require_start(fit, pol, env.rho, initial_policy is not None)
-        pol = _safeguard(fit, pol, visited, env.rho, ro.steps, events)
-        if k == len(budgets) - 1:  # the final rollout only validates the policy returned
-            break
-        critic = fit_critic(data, pol, env.lam, env.rho, env.dt, fit, cfg.increment)
-        pol = _improve(pol, critic, cfg, env, data.x[-budget:], fit, visited, ro.steps, events)
-        visited.append(pol)
-        if progress:
-            progress(ro.steps, cfg.steps)
+    try:
+        for k, budget in enumerate(budgets):
+            seen = collect(ro, explore(pol, cfg.explore_variance), budget, data)
+            events += _collect_events(seen, ro.steps, env.action_scale, pol)
+            fit = fit_dynamics(data, env.dt)
+            if k == 0:
+                _require_start(fit, pol, env.rho, initial_policy is not None)
+            pol = _safeguard(fit, pol, visited, env.rho, ro.steps, events)
+            if k == len(budgets) - 1:  # the final rollout only validates the policy returned
+                break
+            critic = fit_critic(data, pol, env.lam, env.rho, env.dt, fit, cfg.increment)
+            pol = _improve(pol, critic, cfg, env, data.x[-budget:], fit, visited, ro.steps, events)
+            visited.append(pol)
+            if progress:
+                progress(ro.steps, cfg.steps)
+    except KeyboardInterrupt:  # Ctrl-C: what was learned so far, said to be unvalidated
+        events.append(Event(ro.steps, "interrupted", EVENT_KINDS["interrupted"], pol))
+        return LearnResult(pol, ro.steps, tuple(events), _name(cfg))
     result = LearnResult(pol, ro.steps, tuple(events), _name(cfg))
     return _returned(pol, first, fit, env.rho, result)
 

@@ -24,6 +24,8 @@ EVENT_KINDS = {
     "stabilise": "the critic offered no step and no policy yet was confidently admissible: the "
     "gain moved to lower the estimated growth rate below rho by two standard errors",
     "estimate": "the policy of a model estimated from the data so far (plug-in)",
+    "interrupted": "stopped by the user (Ctrl-C): the policy is the last one the safeguards "
+    "passed, without the final validation rollout",
     "uncertain": "the policy returned has an estimated growth rate within two standard errors "
     "above rho: the data cannot tell whether it is admissible",
 }

@@ -4,7 +4,31 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Transitions", "quadratic_monomials", "sym_features", "sym_from"]
+from ..errors import ParameterError
+
+__all__ = [
+    "MAX_TRANSITIONS",
+    "Transitions",
+    "check_budget",
+    "quadratic_monomials",
+    "sym_features",
+    "sym_from",
+]
+
+#: The most environment steps a learner that keeps every transition may be asked for.
+MAX_TRANSITIONS = 10**7
+
+
+def check_budget(steps: int, n: int, m: int) -> None:
+    """Refuse a budget whose transitions would not fit in memory in a reasonable way."""
+    if steps > MAX_TRANSITIONS:
+        gb = steps * (2 * n + m + 1) * 8 / 1e9
+        raise ParameterError(
+            "steps",
+            f"must be at most {MAX_TRANSITIONS:.0e}: the learner keeps every transition, and "
+            f"{steps:.3g} of them need {gb:.3g} GB; the learners reach the information bound's "
+            "accuracy in far fewer (docs/learning.md)",
+        )
 
 
 class Transitions:

@@ -15,6 +15,7 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -93,22 +94,21 @@ def closed_form(p: LQProblem, out: Path, quick: bool) -> Section:
         }
     mean, sd = sol.policy.mean(x), math.sqrt(sol.policy.cov(0.0))
 
-    def draw(ax):
-        ax.plot(x, sol.value(x), label="value V(x)", color="k")
-        ax.plot(x, mean, label="mean of π*(·|x)", color="C0")
-        ax.fill_between(
-            x,
-            mean - 2 * sd,
-            mean + 2 * sd,
-            color="C0",
-            alpha=0.2,
-            label="mean ± 2 sd (exploration)",
+    def draw(axes):
+        left, right = axes
+        left.plot(x, sol.value(x), color="k")
+        left.set_xlabel("state x")
+        left.set_ylabel("value V(x)")
+        left.set_title("Value (Theorem 4)")
+        right.plot(x, mean, label="mean of π*(·|x)", color="C0")
+        right.fill_between(
+            x, mean - 2 * sd, mean + 2 * sd, color="C0", alpha=0.2, label="mean ± 2 sd"
         )
-        ax.plot(x, sol.classical.policy.mean(x), "--", color="C3", label="classical u*(x)")
-        ax.set_xlabel("state x")
-        ax.set_ylabel("value / action u")
-        ax.set_title("Theorem 4: value and optimal Gaussian feedback")
-        ax.legend(fontsize=8)
+        right.plot(x, sol.classical.policy.mean(x), "--", color="C3", label="classical u*(x)")
+        right.set_xlabel("state x")
+        right.set_ylabel("action u")
+        right.set_title("Optimal Gaussian feedback")
+        right.legend(fontsize=8)
 
     return Section(
         "closed_form",
@@ -131,7 +131,7 @@ def closed_form(p: LQProblem, out: Path, quick: bool) -> Section:
             "numerical_hjb_max_peclet": hjb.max_peclet,
             "monte_carlo": mc,
         },
-        _fig(out, "closed_form", draw),
+        _fig(out, "closed_form", draw, size=(9.6, 3.8), ncols=2),
     )
 
 
@@ -177,7 +177,7 @@ def separation(p: LQProblem, out: Path, quick: bool) -> Section:
 
 
 def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
-    Ds = np.linspace(0.0, 2.0, 41)
+    Ds = np.linspace(0.0, 2.0, 401)
     base = _scalar(p)
     v_demo, v_cx, holds = [], [], []
     for D in Ds:
@@ -187,25 +187,30 @@ def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
         holds.append(bool(s.conditions.all_hold))
     v_cx = np.array(v_cx)
     rising = [float(D) for D, dv in zip(Ds[1:], np.diff(v_cx)) if dv > 0]
+    fail = [float(D) for D, h in zip(Ds, holds) if not h]
+    d_hold = max(fail) + (Ds[1] - Ds[0]) if fail else 0.0  # hypotheses hold from here on
 
     def draw(ax):
         ax.plot(Ds, v_demo, label="demo problem")
         ax.axhline(p.lam / base["N"], color="C0", ls=":", label="λ/N (demo)")
-        ax.plot(Ds, v_cx, color="C3", label="counterexample (Theorem 4's hypotheses hold)")
+        ax.plot(Ds, v_cx, color="C3", label="counterexample (docs/departures.md §7)")
         ax.axhline(
             COUNTEREXAMPLE["lam"] / COUNTEREXAMPLE["N"],
             color="C3",
             ls=":",
             label="λ/N (counterexample)",
         )
+        if fail:
+            ax.axvspan(0, d_hold, color="grey", alpha=0.15, label="Theorem 4's hypotheses fail")
         if rising:
             ax.axvspan(
-                min(rising), max(rising), color="C3", alpha=0.1, label="variance rises with D"
+                min(rising), max(rising), color="C3", alpha=0.15, label="variance rises with D"
             )
+            _zoom(ax, Ds, v_cx, min(rising), max(rising))
         ax.set_xlabel("D (control in the volatility)")
         ax.set_ylabel("exploration variance λ/(N − k2 D²)")
         ax.set_title("'The greater D, the smaller the variance': not in general")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
 
     return Section(
         "variance_vs_D",
@@ -213,8 +218,9 @@ def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
         "The seed claims that the greater D is, the smaller the exploration variance. Under "
         "Theorem 4's hypotheses (k2 < 0) the variance is below λ/N for D ≠ 0, but it is not "
         "monotone in D. On the demo problem the claim holds; on the counterexample "
-        "(docs/departures.md §7), all of whose hypotheses hold, the variance rises over the "
-        "shaded range of D.",
+        "(docs/departures.md §7) the variance rises over the red range of D, where all of "
+        "Theorem 4's hypotheses hold (they fail only in the grey range of small D); the inset "
+        "magnifies the rise.",
         {
             "D": Ds.tolist(),
             "variance_demo": v_demo,
@@ -222,11 +228,23 @@ def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
             "counterexample_hypotheses_hold_for_D>=0.2": all(
                 h for D, h in zip(Ds, holds) if D >= 0.2
             ),
+            "counterexample_hypotheses_hold_from_D": float(d_hold),
             "D_where_variance_rises": rising,
             "demo_monotone": bool(np.all(np.diff(v_demo) <= 0)),
         },
-        _fig(out, "variance_vs_D", draw),
+        _fig(out, "variance_vs_D", draw, size=(8.8, 4.0)),
     )
+
+
+def _zoom(ax, x, y, lo: float, hi: float) -> None:
+    """An inset magnifying y over [lo, hi] (with a margin), where a small rise is hidden."""
+    w = hi - lo
+    sel = (x >= lo - w) & (x <= hi + w)
+    ins = ax.inset_axes([0.45, 0.55, 0.3, 0.35])
+    ins.plot(x[sel], y[sel], color="C3")
+    ins.axvspan(lo, hi, color="C3", alpha=0.15)
+    ins.set_title("zoom", fontsize=7)
+    ins.tick_params(labelsize=6)
 
 
 def exploration_cost(p: LQProblem, out: Path, quick: bool) -> Section:
@@ -236,11 +254,12 @@ def exploration_cost(p: LQProblem, out: Path, quick: bool) -> Section:
     x0, dt = 0.5, 0.01
     paths = 20_000 if quick else 60_000
     rows = []
-    for lam in lams:
+    streams = np.random.SeedSequence(3).spawn(len(lams))  # independent estimates across lam
+    for lam, ss in zip(lams, streams):
         q = p.replace(lam=float(lam))
         sol = solve(q)
-        cl = mc_value(q, sol.classical.policy, x0, paths=paths, dt=dt, seed=3)
-        ex = mc_value(q, sol.policy, x0, paths=paths, dt=dt, seed=3)
+        cl = mc_value(q, sol.classical.policy, x0, paths=paths, dt=dt, seed=ss)
+        ex = mc_value(q, sol.policy, x0, paths=paths, dt=dt, seed=ss)
         g = math.exp(-q.rho * dt)
         ent = q.lam * float(sol.policy.entropy(0.0)) * dt * (1 - g**ex.steps) / (1 - g)
         cost = cl.value - (ex.value - ent)
@@ -277,7 +296,9 @@ def exploration_cost(p: LQProblem, out: Path, quick: bool) -> Section:
         "V_cl(x0) − (V(x0) − λ E∫e^{−ρt} H dt) at x0 = 0.5, against λ/(2ρ). The Monte Carlo "
         "points come from two simulations: the classical Dirac policy (entropy-free objective) "
         "and the optimal Gaussian. Both are truncated at 12/ρ and use Euler with dt = 0.01, "
-        "whose exact expectation is also given.",
+        "whose exact expectation is also given. Each λ has random streams of its own (spawned "
+        "from one SeedSequence), so the points are independent checks; at one λ the two runs "
+        "share their normals, so that their difference has a small variance.",
         {"x0": x0, "rows": rows},
         _fig(out, "exploration_cost", draw),
     )
@@ -297,6 +318,7 @@ def vanishing(p: LQProblem, out: Path, quick: bool) -> Section:
         ax.loglog(lams, gaps, "o-", label="max |V_λ − V_cl| on [−2, 2]")
         ax.loglog(lams, var, "s-", label="variance of π*_λ (W2² to the Dirac)")
         ax.set_xlabel("temperature λ")
+        ax.set_ylabel("value gap, and variance")
         ax.set_title("Vanishing exploration (Theorem 9)")
         ax.legend(fontsize=8)
 
@@ -330,17 +352,26 @@ def remark6(p: LQProblem, out: Path, quick: bool) -> Section:
     skew = float(np.mean(((u - mu) / sd) ** 3))
     kurt = float(np.mean(((u - mu) / sd) ** 4) - 3)
     se_skew, se_kurt = math.sqrt(6 / n), math.sqrt(24 / n)
+    lo, hi = (float(v) for v in np.quantile(u, [5e-4, 1 - 5e-4]))
 
     def draw(ax):
-        ax.hist(u, bins=120, density=True, alpha=0.6, label=f"action u at t = {t:g} (x0 = 2)")
-        g = np.linspace(u.min(), u.max(), 400)
+        ax.hist(
+            u,
+            bins=120,
+            range=(lo, hi),
+            density=True,
+            alpha=0.6,
+            label=f"action u at t = {t:g} (x0 = 2)",
+        )
+        g = np.linspace(lo, hi, 400)
         ax.plot(
             g,
             np.exp(-0.5 * ((g - mu) / sd) ** 2) / (sd * math.sqrt(2 * math.pi)),
             "k",
             label="best-fitting Gaussian",
         )
-        ax.set_xlabel("action u")
+        ax.set_xlim(lo, hi)
+        ax.set_xlabel("action u (axis cut at the 0.05 % and 99.95 % quantiles)")
         ax.set_ylabel("density")
         ax.set_title(
             f"Remark 6: open-loop action law (skew {skew:.2f}, excess kurtosis {kurt:.2f})"
@@ -355,7 +386,8 @@ def remark6(p: LQProblem, out: Path, quick: bool) -> Section:
         "with C = 0.8, where the closed loop's noise is strongly multiplicative; with the "
         "demo's C = 0.2 the law of X_t, and so of u_t, is close to Gaussian. Skewness and "
         "excess kurtosis are given with their standard errors under normality (√(6/n), "
-        "√(24/n)).",
+        "√(24/n)). The plot is cut at the 0.05 % and 99.95 % quantiles; the long left tail "
+        "reaches u_min.",
         {
             "problem": "demo problem with C = 0.8",
             "paths": n,
@@ -364,6 +396,8 @@ def remark6(p: LQProblem, out: Path, quick: bool) -> Section:
             "skewness_se": se_skew,
             "excess_kurtosis": kurt,
             "excess_kurtosis_se": se_kurt,
+            "u_min": float(u.min()),
+            "u_max": float(u.max()),
         },
         _fig(out, "remark6", draw),
     )
@@ -442,24 +476,21 @@ def relaxed_construction(p: LQProblem, out: Path, quick: bool) -> Section:
 
 
 def _sac_curve() -> tuple[list | None, str]:
-    """SAC's median learning curve on ANCHORS at dt = 0.05, from the committed benchmark
-    results, and a note saying where it came from (or why it is missing)."""
-    rel = Path("benchmarks") / "results" / "learning_vs_sac.json"
-    candidates = [Path.cwd() / rel, Path(__file__).resolve().parents[3] / rel]  # clone root
-    path = next((c for c in candidates if c.exists()), None)
-    if path is None:
-        return None, "SAC: benchmarks/results/learning_vs_sac.json was not found (not run live)."
+    """SAC's median learning curve on ANCHORS at dt = 0.05, shipped as package data
+    (``report/data/sac_anchors.json``, written by ``benchmarks/learning_vs_sac.py``), and a
+    note saying where it came from (or why it is missing)."""
+    res = files("exploratory.report") / "data" / "sac_anchors.json"
     try:
-        curve = json.loads(path.read_text())["sac"]["ANCHORS dt=0.05"]
-        points = [
-            (int(k), float(np.median([r["gap_fit"] for r in v])))
-            for k, v in sorted(curve.items(), key=lambda kv: int(kv[0]))
-        ]
+        data = json.loads(res.read_text(encoding="utf-8"))
+        points = [(int(k), float(g)) for k, g in data["median_gap_fit"]]
+        src, runs = data["source"], data["runs"]
+    except FileNotFoundError:
+        return None, "SAC: the package's data/sac_anchors.json is missing (not run live)."
     except (ValueError, KeyError, TypeError) as e:
-        return None, f"SAC: the committed results at {path} could not be read ({e!r})."
+        return None, f"SAC: the package's data/sac_anchors.json could not be read ({e!r})."
     return points, (
-        "SAC points (on ANCHORS): the median over seeds of its linear-Gaussian fit, from the "
-        "committed benchmark results (benchmarks/results/learning_vs_sac.json), not run live."
+        "SAC points (on ANCHORS): the median over seeds of its linear-Gaussian fit, from "
+        f"committed benchmark results ({src}; {runs}), not run live."
     )
 
 
@@ -508,7 +539,7 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
         ax.set_xlabel("environment steps (dt = 0.05)")
         ax.set_ylabel("gap left (exact)")
         ax.set_title("Learning the optimal exploratory policy")
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
 
     return Section(
         "learning",
@@ -530,7 +561,7 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
             "sac": sac_points,
             "sac_source": sac_note,
         },
-        _fig(out, "learning", draw),
+        _fig(out, "learning", draw, size=(8.6, 4.0)),
     )
 
 
@@ -545,18 +576,17 @@ def hjb_nonlinear(p: LQProblem, out: Path, quick: bool) -> Section:
     agree = float(np.max(np.abs(q.mean - g.mean)[inner]))
     x = sol.x
 
-    def draw(ax):
-        ax.plot(x, sol.value, "k", label="v(x)")
-        ax.plot(x, sol.mean, "C0", label="mean of π*(·|x)")
-        ax2 = ax.twinx()
-        ax2.plot(x, sol.variance, "C3", label="variance (state-dependent)")
-        ax.set_xlabel("state x")
-        ax.set_ylabel("value / mean")
-        ax2.set_ylabel("variance")
-        ax.set_title("Numerical HJB, a nonlinear Remark-1 problem")
-        h1, l1 = ax.get_legend_handles_labels()
-        h2, l2 = ax2.get_legend_handles_labels()
-        ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="lower center")
+    def draw(axes):
+        for ax, y, color, label in zip(
+            axes,
+            (sol.value, sol.mean, sol.variance),
+            ("k", "C0", "C3"),
+            ("value v(x)", "mean of π*(·|x)", "variance of π*(·|x)"),
+        ):
+            ax.plot(x, y, color)
+            ax.set_xlabel("state x")
+            ax.set_ylabel(label)
+        axes[1].set_title("Numerical HJB, a nonlinear Remark-1 problem")
 
     return Section(
         "hjb_nonlinear",
@@ -572,7 +602,7 @@ def hjb_nonlinear(p: LQProblem, out: Path, quick: bool) -> Section:
             "variance_max": float(sol.variance.max()),
             "quadrature_vs_gaussian_mean_max_inner": agree,
         },
-        _fig(out, "hjb_nonlinear", draw),
+        _fig(out, "hjb_nonlinear", draw, size=(11.0, 3.4), ncols=3),
     )
 
 

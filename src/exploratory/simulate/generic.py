@@ -4,12 +4,12 @@ model (:class:`~exploratory.problem.LQProblem` or
 and steps in time. This is the general route, and the fallback when the compiled kernels are
 unavailable.
 
-Exploratory mode (eq. (new_dynamics_feedback)): dX = b~(X, pi) dt + sigma~(X, pi) dW with the
+Exploratory mode (eq. (13)): dX = b~(X, pi) dt + sigma~(X, pi) dW with the
 running reward g(X) = r~(X, pi) + lam H(pi(X)) (r~ alone for a Dirac policy). The factor
 sigma~ is the one of :func:`~exploratory.relaxed.exploratory_volatility`, except that a scalar
 state uses the seed's sigma~ = sqrt(sigma~^2) with one Brownian motion (so Milstein applies).
 
-Sampled mode (§2, eq. (independent_copy)): at each step every path draws u ~ pi(. ; X) and
+Sampled mode (§2, eq. (3)): at each step every path draws u ~ pi(. ; X) and
 follows the classical dynamics dX = b(X, u) dt + sigma(X, u) dW. The reward is r(X, u) plus
 lam times the policy's *exact* differential entropy H(pi(X)) at the current state (the default,
 lower variance), or, with ``entropy="sampled"``, minus lam log pi(u | X) (an unbiased

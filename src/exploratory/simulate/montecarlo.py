@@ -1,6 +1,6 @@
 """Monte Carlo value of any feedback policy, with honest error bars.
 
-The estimated quantity is the discounted entropy-regularised reward of eq. (entropy_goal),
+The estimated quantity is the discounted entropy-regularised reward of eq. (12),
 truncated at the horizon T = steps * dt:
 
 .. math:: \\hat V = \\frac1{P}\\sum_{p} \\sum_{k<K} e^{-\\rho k\\,dt}\\,g(X^p_{k\\,dt})\\,dt,

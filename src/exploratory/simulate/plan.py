@@ -164,12 +164,36 @@ def _check_run(paths: Any, dt: Any, block_size: Any, mode: str, backend: str) ->
         raise ParameterError("backend", "numba is not installed: pip install 'exploratory[fast]'")
 
 
+#: The most time steps a path may take: beyond it a run is refused, not left to run for days.
+MAX_STEPS = 10**8
+#: The fewest time steps to the horizon: with fewer, the estimate is mostly discretisation error.
+MIN_STEPS = 10
+
+
 def _steps(model: Model, dt: float, horizon: Any) -> tuple[int, float]:
-    """(steps, horizon) with horizon = steps * dt; the default horizon is 12 / rho."""
+    """(steps, horizon) with horizon = steps * dt, T rounded up to whole steps (by < dt);
+    the default horizon is 12 / rho, where e^{-rho T} = 6e-6 of the value is left out."""
     T = 12.0 / model.rho if horizon is None else horizon
+    name = "horizon" if horizon is not None else "rho"
     if not (isinstance(T, (int, float, np.floating)) and np.isfinite(T) and T > 0):
         raise ParameterError("horizon", f"must be finite and > 0, got {horizon!r}")
-    steps = max(1, int(math.ceil(float(T) / dt - 1e-9)))
+    ratio = float(T) / dt
+    if ratio < MIN_STEPS:
+        raise ParameterError(
+            "dt",
+            f"must be at most T/{MIN_STEPS} = {T / MIN_STEPS:.3g} (the horizon T = {T:.6g}); "
+            f"dt = {dt:g} gives {ratio:.3g} steps, and the estimate would be discretisation "
+            "error (the Euler scheme's weak order 1)",
+        )
+    if ratio > MAX_STEPS:
+        hint = "give a shorter horizon (`horizon=`, `--horizon`; the truncation error is reported)"
+        raise ParameterError(
+            name,
+            f"T/dt = {ratio:.3g} steps per path exceed {MAX_STEPS:.0e} (T = {T:.6g}"
+            + (", the default 12/rho" if horizon is None else "")
+            + f", dt = {dt:g}): {hint}, or a larger dt",
+        )
+    steps = max(1, int(math.ceil(ratio - 1e-9)))
     return steps, steps * dt
 
 
@@ -280,7 +304,13 @@ def make_plan(
     table = None
     if name == "scalar-tabulated":
         table = _table(model, policy, float(x0a[0]), domain, table_points)
-    paths = int(paths) + (int(paths) % 2 if antithetic else 0)
+    if antithetic and paths % 2:
+        raise ParameterError(
+            "paths",
+            f"antithetic pairs need an even number of paths, got {paths} (give {paths + 1}, "
+            "or antithetic=False; `--no-antithetic` on the command line)",
+        )
+    paths = int(paths)
     return RunPlan(
         model=model,
         policy=policy,
