@@ -50,6 +50,13 @@ SPLIT = {
         "matrix": range(3000, 3020),
         "seeds": (300, 301, 302),
     },
+    # Added, and committed, after the confirm2 split's run and before the change it prompted
+    # (the HJB solver's round-off-floor test on scalar problem 3041): that change's check.
+    "confirm3": {
+        "scalar": range(4000, 4100),
+        "matrix": range(4000, 4020),
+        "seeds": (400, 401, 402),
+    },
 }
 LEARNERS = {"q-learning": 1.0, "actor-critic": 0.7}  # the actor's step alpha
 #: Settings measured against the defaults on the train split (--ablation): environment and
