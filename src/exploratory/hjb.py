@@ -310,13 +310,30 @@ def _iterate(m, kind, u, x, boundary, tol, max_iter, progress=None):
         v, res = v_new, res_new
         if tau * m.rho >= 1e10 and step <= (1e-10 if tol is None else tol):
             return v, history, "converged"
-        if tau * m.rho >= 1e10 and step > 0.5 * prev and step <= 1e-8:
+        if tau * m.rho >= 1e10 and _at_floor(history, prev):
             # the round-off floor: as far as the grid allows, unless a finer tol was asked
             return v, history, "converged" if tol is None else "stalled"
         prev = step
         if progress:
             progress(len(history), max_iter)
     return v, history, "not converged"
+
+
+def _at_floor(history: list[tuple[float, float]], prev: float, window: int = 10) -> bool:
+    """Whether plain policy iteration has reached the round-off floor: the update no longer
+    halves (and is <= 1e-8), or, over the last ``window`` steps, the update has stayed
+    <= 1e-6 while the residual has not fallen below half its least value of the ``window``
+    steps before (round-off in the linear solves, amplified by the grid, keeps the update
+    from falling further, e.g. to 1e-7 on a grid whose residual is at 1e-10)."""
+    step = history[-1][0]
+    if step > 0.5 * prev and step <= 1e-8:
+        return True
+    if len(history) < 2 * window:
+        return False
+    last, before = history[-window:], history[-2 * window : -window]
+    return max(u for u, _ in last) <= 1e-6 and min(r for _, r in last) >= 0.5 * min(
+        r for _, r in before
+    )
 
 
 def _growth(res: float, res_new: float, step: float) -> float:
