@@ -182,3 +182,21 @@ def test_exploration_cost_points_are_independent_estimates(report):
     _, rep = report
     ratios = [r["mc"] / r["lam"] for r in rep["exploration_cost"]["numbers"]["rows"]]
     assert max(ratios) - min(ratios) > 1e-6  # not one estimate rescaled
+
+
+def test_a_section_that_cannot_run_says_why(tmp_path, capsys, monkeypatch):
+    """On A = 5 (solvable, but the trivial policy is inadmissible, and large D leaves the
+    solvable class) the report is written: the learning section says why it is not shown,
+    and the D sweep leaves gaps where there is no solution."""
+    import exploratory.report as rep_mod
+    from exploratory.examples import DEMO
+
+    keep = [demo_mod.variance_vs_D, demo_mod.learning]
+    monkeypatch.setattr(rep_mod, "SECTIONS", keep)
+    flags = [f"--{k}={v}" for k, v in {**DEMO, "A": 5}.items()]
+    assert main(["demo", *flags, "--quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "not shown for this problem: learning" in out and "--initial-policy" in out
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert rep["variance_vs_D"]["numbers"]["D_without_solution"]
+    assert rep["variance_vs_D"]["figure"]

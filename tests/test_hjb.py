@@ -305,3 +305,17 @@ def test_a_stall_above_the_tol_asked_is_not_called_converged():
     assert sol.stalled and not sol.converged
     default = solve_hjb(MANUFACTURED, domain=(-6, 6), points=6401)
     assert default.converged and not default.stalled
+
+
+def test_round_off_floor_with_a_wandering_update_is_converged():
+    """A family problem whose update wanders at 1e-7 with the residual at 1e-10 (strong
+    multiplicative noise) ends at the round-off floor, accurate, instead of being refused."""
+    from exploratory.family import scalar_problem
+
+    p = scalar_problem(3041)
+    sol = solve_hjb(p)
+    exact = solve(p)
+    inner = np.abs(sol.x) <= 4
+    assert sol.converged and sol.iterations < 100 and sol.residual < 1e-9
+    assert np.max(np.abs(sol.value - exact.value(sol.x))[inner]) < 1e-5
+    assert np.max(np.abs(sol.variance - exact.policy.cov(0.0))[inner]) < 1e-8

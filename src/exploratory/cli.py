@@ -172,6 +172,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if report:
             out["report"] = str(report.path)
             out["figures"] = report.figures
+            out["skipped"] = {
+                sec.key: sec.numbers["skipped"]
+                for sec in report.sections
+                if "skipped" in sec.numbers
+            }
         print(json.dumps(out, indent=2))
         return 0
     print("exploratory demo: the exploratory LQ problem of the seed, solved and checked\n")
@@ -191,6 +196,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"\nreport: {report.path.resolve()} ({report.seconds:.1f} s)")
         if not report.figures:
             print("  (no figures: matplotlib is missing; pip install 'exploratory[demo]')")
+        for sec in report.sections:
+            if "skipped" in sec.numbers:
+                print(f"  not shown for this problem: {sec.key}: {sec.numbers['skipped']}")
     return 0
 
 
@@ -574,8 +582,20 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults shown after the help, unless the help states its own or there is none
+    (``None``, or ``False`` for a switch)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        if "default" in text or d is None or d is False or d == argparse.SUPPRESS:
+            return text
+        return super()._get_help_string(action) or text
+
+
 def _parser(parent: Any, name: str | None = None, **kw: Any) -> argparse.ArgumentParser:
-    kw.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+    kw.setdefault("formatter_class", _Help)
     if parent is None:
         p = _Parser(**kw)
     else:

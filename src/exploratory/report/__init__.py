@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ExploratoryError, ParameterError
 from ..problem import LQProblem
 from .demo import SECTIONS, Section, have_matplotlib
 
@@ -73,6 +73,21 @@ def _problem_table(problem: LQProblem) -> str:
     return f"<table><tr>{head}</tr><tr>{row}</tr></table>"
 
 
+def _run_section(make: Callable, problem: LQProblem, out: Path, quick: bool) -> Section:
+    """A section, or, where it cannot run on this problem, one that says why (the learners
+    need an admissible trivial policy; a sweep may leave the solvable class)."""
+    try:
+        return make(problem, out, quick)
+    except ExploratoryError as e:
+        name = make.__name__
+        return Section(
+            name,
+            f"{name.replace('_', ' ').capitalize()}: not shown for this problem",
+            f"This section cannot run on this report's problem: {e}",
+            {"skipped": str(e)},
+        )
+
+
 def _output_dir(out: str | Path) -> Path:
     """The report's folder, created if need be; a bad one is refused naming ``out``."""
     out = Path(out)
@@ -101,7 +116,7 @@ def build_report(
     out = _output_dir(out)
     sections = []
     for i, make in enumerate(SECTIONS):
-        sections.append(make(problem, out, quick))
+        sections.append(_run_section(make, problem, out, quick))
         if progress:
             progress(i + 1, len(SECTIONS))
     figs = have_matplotlib()

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import NotSolvableError
 from ..evaluate import discrete_moments, evaluate_policy
 from ..examples import ANCHORS, COUNTEREXAMPLE, remark1_problem
 from ..hjb import solve_hjb
@@ -181,18 +182,20 @@ def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
     base = _scalar(p)
     v_demo, v_cx, holds = [], [], []
     for D in Ds:
-        v_demo.append(solve(p.replace(D=float(D))).policy.cov(0.0))
+        v_demo.append(_variance_or_nan(p.replace(D=float(D))))
         s = solve(LQProblem(**COUNTEREXAMPLE, D=float(D)))
         v_cx.append(s.policy.cov(0.0))
         holds.append(bool(s.conditions.all_hold))
     v_cx = np.array(v_cx)
+    v = np.array(v_demo)
+    monotone = bool(np.all(np.diff(v[~np.isnan(v)]) <= 0))
     rising = [float(D) for D, dv in zip(Ds[1:], np.diff(v_cx)) if dv > 0]
     fail = [float(D) for D, h in zip(Ds, holds) if not h]
     d_hold = max(fail) + (Ds[1] - Ds[0]) if fail else 0.0  # hypotheses hold from here on
 
     def draw(ax):
-        ax.plot(Ds, v_demo, label="demo problem")
-        ax.axhline(p.lam / base["N"], color="C0", ls=":", label="λ/N (demo)")
+        ax.plot(Ds, v_demo, label="this report's problem")
+        ax.axhline(p.lam / base["N"], color="C0", ls=":", label="λ/N (this problem)")
         ax.plot(Ds, v_cx, color="C3", label="counterexample (docs/departures.md §7)")
         ax.axhline(
             COUNTEREXAMPLE["lam"] / COUNTEREXAMPLE["N"],
@@ -217,7 +220,10 @@ def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
         "Exploration variance against D, beside λ/N",
         "The seed claims that the greater D is, the smaller the exploration variance. Under "
         "Theorem 4's hypotheses (k2 < 0) the variance is below λ/N for D ≠ 0, but it is not "
-        "monotone in D. On the demo problem the claim holds; on the counterexample "
+        "monotone in D. On this report's problem the variance "
+        + ("falls with D" if monotone else "does not fall monotonically with D")
+        + (" (where it has a solution)" if np.isnan(v).any() else "")
+        + "; on the counterexample "
         "(docs/departures.md §7) the variance rises over the red range of D, where all of "
         "Theorem 4's hypotheses hold (they fail only in the grey range of small D); the inset "
         "magnifies the rise.",
@@ -230,10 +236,20 @@ def variance_vs_D(p: LQProblem, out: Path, quick: bool) -> Section:
             ),
             "counterexample_hypotheses_hold_from_D": float(d_hold),
             "D_where_variance_rises": rising,
-            "demo_monotone": bool(np.all(np.diff(v_demo) <= 0)),
+            "demo_monotone": monotone,
+            "D_without_solution": [float(D) for D, v in zip(Ds, v_demo) if np.isnan(v)],
         },
         _fig(out, "variance_vs_D", draw, size=(8.8, 4.0)),
     )
+
+
+def _variance_or_nan(p: LQProblem) -> float:
+    """The optimal variance, or NaN where the problem has no solution (a gap in the curve,
+    listed in the section's numbers)."""
+    try:
+        return solve(p).policy.cov(0.0)
+    except NotSolvableError:
+        return float("nan")
 
 
 def _zoom(ax, x, y, lo: float, hi: float) -> None:
