@@ -42,6 +42,7 @@ import scipy.linalg as sla
 from .errors import NotAdmissibleError, ParameterError
 from .policy import DiracPolicy, LinearGaussianPolicy, Policy
 from .problem import LQProblem
+from .riccati import generalised_lyapunov, ms_growth_rate
 
 __all__ = [
     "PolicyEvaluation",
@@ -117,15 +118,26 @@ def moment_system(
     G[S, S] = LS
     G[S, mu] = Tmu
     G[S, 0] = const.reshape(-1)
-    # E[r~ + lam H] = l'z
+    return MomentSystem(G=G, ell=reward_vector(problem, policy, include_entropy), n=n)
+
+
+def _reward_parts(problem: LQProblem, policy: Policy, include_entropy: bool):
+    """(W, w1, c0): E[r~ + lam H] = -(x'Wx + w1'x + c0) under the policy at state x."""
+    K, k, Sig, has_entropy = _policy_parts(problem, policy)
+    p = problem
     W = 0.5 * p.M + p.R @ K + 0.5 * K.T @ p.N @ K
     w1 = p.R @ k + K.T @ p.N @ k + p.P + K.T @ p.Q
     c0 = 0.5 * k @ p.N @ k + 0.5 * np.trace(p.N @ Sig) + p.Q @ k
-    ell = np.concatenate([[-c0], -w1, -W.reshape(-1)])
     if include_entropy and has_entropy:
-        sign, logdet = np.linalg.slogdet(Sig)
-        ell[0] += p.lam * 0.5 * (logdet + p.m * np.log(2 * np.pi * np.e))
-    return MomentSystem(G=G, ell=ell, n=n)
+        _, logdet = np.linalg.slogdet(Sig)
+        c0 = c0 - p.lam * 0.5 * (logdet + p.m * np.log(2 * np.pi * np.e))
+    return 0.5 * (W + W.T), w1, float(c0)
+
+
+def reward_vector(problem: LQProblem, policy: Policy, include_entropy: bool = True) -> np.ndarray:
+    """l with E[r~ + lam H] = l'z, z = (1, E[X], vec E[XX']) (length 1 + n + n^2)."""
+    W, w1, c0 = _reward_parts(problem, policy, include_entropy)
+    return np.concatenate([[-c0], -w1, -W.reshape(-1)])
 
 
 @dataclass(frozen=True)
@@ -152,8 +164,14 @@ class PolicyEvaluation:
     k2: Any
     k1: Any
     k0: float | None
-    _system: MomentSystem
-    _w: np.ndarray | None
+    _policy: Policy
+    _include_entropy: bool
+
+    @property
+    def _system(self) -> MomentSystem:
+        """The (1 + n + n^2)-dimensional moment ODE, built only for ``moments`` and a finite
+        ``horizon`` (the infinite-horizon value needs none of it)."""
+        return moment_system(self.problem, self._policy, include_entropy=self._include_entropy)
 
     def value(self, x: Any, horizon: float | None = None) -> Any:
         """J(x), vectorised; with ``horizon`` the value truncated at t = horizon.
@@ -168,20 +186,20 @@ class PolicyEvaluation:
                 _REF,
             )
         xs = _state_array(self.problem, x)
-        z0 = self._system.z0(xs)
-        sysm = self._system
         if horizon is None:
-            w = self._w
-        else:
-            if not (np.isfinite(horizon) and horizon > 0):
-                raise ParameterError("horizon", f"must be finite and > 0, got {horizon}")
-            dim = len(sysm.ell)
-            big = np.zeros((2 * dim, 2 * dim))
-            big[:dim, :dim] = sysm.G - self.problem.rho * np.eye(dim)
-            big[:dim, dim:] = np.eye(dim)
-            integral = sla.expm(big * horizon)[:dim, dim:]
-            w = integral.T @ sysm.ell
-        out = z0 @ w
+            K2 = np.atleast_2d(self.k2)
+            quad = 0.5 * np.einsum("...i,ij,...j->...", xs, K2, xs)
+            out = quad + xs @ np.atleast_1d(self.k1) + self.k0
+            return float(out) if np.ndim(out) == 0 else out
+        if not (np.isfinite(horizon) and horizon > 0):
+            raise ParameterError("horizon", f"must be finite and > 0, got {horizon}")
+        sysm = self._system  # the truncated value needs the moment ODE itself
+        dim = len(sysm.ell)
+        big = np.zeros((2 * dim, 2 * dim))
+        big[:dim, :dim] = sysm.G - self.problem.rho * np.eye(dim)
+        big[:dim, dim:] = np.eye(dim)
+        integral = sla.expm(big * horizon)[:dim, dim:]
+        out = sysm.z0(xs) @ (integral.T @ sysm.ell)
         return float(out) if np.ndim(out) == 0 else out
 
     def moments(self, x: Any, t: float) -> tuple[Any, Any]:
@@ -225,10 +243,14 @@ def evaluate_policy(
         >>> abs(ev.value(0.0) - 0.5 * (math.log(2 * math.pi * math.e) - 1.0)) < 1e-12
         True
     """
-    sysm = moment_system(problem, policy, include_entropy=include_entropy)
-    eig = np.linalg.eigvals(sysm.G[1:, 1:])  # the constant mode (eigenvalue 0) excluded
-    growth = float(np.max(eig.real))
-    state_blind = not np.any(sysm.ell[1:])
+    K, k, Sig, _ = _policy_parts(problem, policy)
+    p = problem
+    W, w1, c0 = _reward_parts(problem, policy, include_entropy)
+    Ab, Cb, d = p.A + p.B @ K, p.C + p.D @ K, p.D @ k
+    # the moment ODE of (E[X], E[XX']) is block triangular: its spectrum is A_bar's and the
+    # mean-square operator's, whose abscissa is at least twice A_bar's
+    growth = max(float(np.max(np.linalg.eigvals(Ab).real)), ms_growth_rate(Ab, Cb))
+    state_blind = not (np.any(W) or np.any(w1))
     admissible = growth < problem.rho or state_blind
     if isinstance(policy, DiracPolicy):
         objective = "classical (entropy-free)"
@@ -236,23 +258,10 @@ def evaluate_policy(
         objective = "entropy-regularised"
     else:
         objective = "reward only (entropy excluded)"
-    k2 = k1 = k0 = w = None
+    k2 = k1 = k0 = None
     if admissible:
-        n = problem.n
-        dim = len(sysm.ell)
-        if state_blind:  # only the constant mode is seen: J = l_0 / rho
-            w = np.zeros(dim)
-            w[0] = sysm.ell[0] / problem.rho
-        else:
-            w = np.linalg.solve((problem.rho * np.eye(dim) - sysm.G).T, sysm.ell)
-        WS = w[1 + n :].reshape(n, n)
-        K2 = WS + WS.T
-        k1v = w[1 : 1 + n]
-        k0 = float(w[0])
-        if problem.is_scalar:
-            k2, k1 = float(K2[0, 0]), float(k1v[0])
-        else:
-            k2, k1 = K2, k1v
+        K2, k1v, k0 = _value_coefficients(p, Ab, Cb, d, p.D, Sig, p.B @ k, W, w1, c0, state_blind)
+        k2, k1 = (float(K2[0, 0]), float(k1v[0])) if p.is_scalar else (K2, k1v)
     return PolicyEvaluation(
         problem=problem,
         objective=objective,
@@ -262,9 +271,28 @@ def evaluate_policy(
         k2=k2,
         k1=k1,
         k0=k0,
-        _system=sysm,
-        _w=w,
+        _policy=policy,
+        _include_entropy=include_entropy,
     )
+
+
+def _value_coefficients(p, Ab, Cb, d, D, Sig, Bk, W, w1, c0, state_blind):
+    """(K2, k1, k0) of J(x) = x'K2x/2 + k1'x + k0 from the Feynman-Kac equation
+    rho J = -(x'Wx + w1'x + c0) + L J, matched power by power (O(n^3); docs/theory.md):
+
+    * (A_bar - rho/2)'K2 + K2(A_bar - rho/2) + sum_j C_bar_j'K2 C_bar_j = 2W,
+    * (rho - A_bar')k1 = -w1 + K2 B k + sum_j C_bar_j'K2 d_j,
+    * rho k0 = -c0 + k1'B k + tr(K2 sum_j (d_j d_j' + D_j Sig D_j'))/2."""
+    n = p.n
+    if state_blind:
+        K2, k1 = np.zeros((n, n)), np.zeros(n)
+    else:
+        K2 = generalised_lyapunov(Ab - 0.5 * p.rho * np.eye(n), Cb, 2.0 * W)
+        rhs = -w1 + K2 @ Bk + sum(Cj.T @ K2 @ dj for Cj, dj in zip(Cb, d))
+        k1 = np.linalg.solve(p.rho * np.eye(n) - Ab.T, rhs)
+    noise = sum(np.outer(dj, dj) + Dj @ Sig @ Dj.T for dj, Dj in zip(d, D))
+    k0 = (-c0 + k1 @ Bk + 0.5 * np.trace(K2 @ noise)) / p.rho
+    return K2, k1, float(k0)
 
 
 def _discrete_step_matrix(

@@ -44,7 +44,13 @@ import scipy.linalg as sla
 
 from .errors import NotSolvableError, ParameterError
 
-__all__ = ["RiccatiSolution", "solve_stochastic_are", "ms_growth_rate", "riccati_residual"]
+__all__ = [
+    "RiccatiSolution",
+    "generalised_lyapunov",
+    "ms_growth_rate",
+    "riccati_residual",
+    "solve_stochastic_are",
+]
 
 _REF = "multi-dimensional Theorem 4 (docs/theory.md)"
 
@@ -57,7 +63,7 @@ class RiccatiSolution:
         K2: the value Hessian (n, n), symmetric.
         gain: the optimal mean gain K = N_eff^{-1} S, shape (m, n).
         N_eff: N - sum_j D_j' K2 D_j, positive definite (m, m).
-        residual: max-abs Riccati residual divided by max(1, max |K2|).
+        residual: the relative Riccati residual (:func:`relative_residual`).
         closed_loop_rate: the mean-square growth rate of the closed loop minus rho (< 0).
         iterations: Newton-Kleinman steps taken (over all continuation stages).
         history: the relative residual after each step.
@@ -72,22 +78,138 @@ class RiccatiSolution:
     history: tuple[float, ...]
 
 
+#: Up to this n the mean-square operator is formed as an n^2 x n^2 matrix (exact eigenvalues);
+#: above it, only its action is used (O(n^3) per application, nothing of size n^2 x n^2).
+DENSE_MAX = 12
+
+
+def _ms_operator(A_bar: np.ndarray, C_bar: np.ndarray):
+    """X -> A_bar X + X A_bar' + sum_j C_bar_j X C_bar_j' on n x n matrices."""
+
+    def apply(X: np.ndarray) -> np.ndarray:
+        out = A_bar @ X + X @ A_bar.T
+        for Cj in C_bar:
+            out = out + Cj @ X @ Cj.T
+        return out
+
+    return apply
+
+
 def ms_growth_rate(A_bar: np.ndarray, C_bar: np.ndarray) -> float:
     """Spectral abscissa of X -> A_bar X + X A_bar' + sum_j C_bar_j X C_bar_j'.
 
     The second moments E[XX'] of dx = A_bar x dt + sum_j C_bar_j x dW_j grow like e^{rate t}.
+    The operator is positive (it maps the PSD cone into itself up to a shift), so its spectral
+    abscissa is a real eigenvalue with a PSD eigenvector (Krein-Rutman). For n <= DENSE_MAX it
+    comes from the dense n^2 x n^2 matrix; above, from ARPACK on the operator's action.
     """
     n = A_bar.shape[0]
-    eye = np.eye(n)
-    L = np.kron(A_bar, eye) + np.kron(eye, A_bar)
-    for Cj in C_bar:
-        L = L + np.kron(Cj, Cj)
-    return float(np.max(np.linalg.eigvals(L).real))
+    if not np.any(C_bar):  # A_bar X + X A_bar': the sums of pairs of A_bar's eigenvalues
+        return 2.0 * float(np.max(np.linalg.eigvals(A_bar).real))
+    if n <= DENSE_MAX:
+        eye = np.eye(n)
+        L = np.kron(A_bar, eye) + np.kron(eye, A_bar)
+        for Cj in C_bar:
+            L = L + np.kron(Cj, Cj)
+        return float(np.max(np.linalg.eigvals(L).real))
+    import scipy.sparse.linalg as spla
+
+    apply = _ms_operator(A_bar, C_bar)
+    op = spla.LinearOperator(
+        (n * n, n * n), matvec=lambda v: apply(v.reshape(n, n)).reshape(-1), dtype=float
+    )
+    start = np.eye(n).reshape(-1)  # inside the PSD cone, where the dominant eigenvector is
+    try:
+        vals = spla.eigs(op, k=1, which="LR", v0=start, ncv=min(n * n, 40), tol=1e-9)[0]
+    except spla.ArpackNoConvergence as e:
+        if len(e.eigenvalues) == 0:
+            raise NotSolvableError(
+                "closed loop", "ARPACK did not find the mean-square growth rate", _REF
+            ) from None
+        vals = e.eigenvalues
+    return float(np.max(vals.real))
+
+
+class _Lyapunov:
+    """Solves A'P + PA = Q for one A, reusing its real Schur form (Bartels-Stewart)."""
+
+    def __init__(self, A: np.ndarray) -> None:
+        self.T, self.U = sla.schur(A.T, output="real")  # A' = U T U'
+        (self.trsyl,) = sla.get_lapack_funcs(("trsyl",), (self.T,))
+
+    def __call__(self, Q: np.ndarray) -> np.ndarray:
+        F = self.U.T @ Q @ self.U
+        Y, scale, info = self.trsyl(self.T, self.T, F, trana="N", tranb="T")
+        if info < 0:
+            raise np.linalg.LinAlgError(f"trsyl: illegal argument {-info}")
+        with np.errstate(over="ignore", invalid="ignore"):  # a near-singular shift
+            X = self.U @ (Y / scale) @ self.U.T
+        if not np.all(np.isfinite(X)):
+            raise NotSolvableError("gain", "the Lyapunov equation is singular", _REF)
+        return 0.5 * (X + X.T)
+
+
+def generalised_lyapunov(
+    A: np.ndarray, C: np.ndarray, W: np.ndarray, *, tol: float = 1e-14
+) -> np.ndarray:
+    """P with A'P + PA + sum_j C_j'P C_j = W, in O(n^3) per Krylov step.
+
+    The deterministic part is solved by Bartels-Stewart on A's Schur form; the noise terms by
+    GMRES on (I + L^{-1} Pi) P = L^{-1} W, with L(P) = A'P + PA and Pi(P) = sum_j C_j'P C_j,
+    which converges where X -> A X + X A' + sum_j C_j X C_j' is stable (then the spectral
+    radius of L^{-1} Pi is below 1). Nothing of size n^2 x n^2 is formed.
+
+    Raises:
+        NotSolvableError: A is not stable, or GMRES does not converge (the operator is not
+            mean-square stable).
+    """
+    n = A.shape[0]
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        raise NotSolvableError("gain", "the closed loop's drift is not stable", _REF)
+    solve = _Lyapunov(A)
+    if not np.any(C):
+        return solve(W)
+    import scipy.sparse.linalg as spla
+
+    def matvec(v: np.ndarray) -> np.ndarray:
+        P = v.reshape(n, n)
+        P = 0.5 * (P + P.T)
+        noise = sum(Cj.T @ P @ Cj for Cj in C)
+        return (P + solve(noise)).reshape(-1)
+
+    op = spla.LinearOperator((n * n, n * n), matvec=matvec, dtype=float)
+
+    def residual(P: np.ndarray) -> np.ndarray:
+        R = A.T @ P
+        return W - (R + R.T) - sum(Cj.T @ P @ Cj for Cj in C)
+
+    P = np.zeros_like(W)
+    scale = max(float(np.max(np.abs(W))), 1e-300)
+    for _ in range(4):  # GMRES, then iterative refinement on the true residual
+        rhs = solve(residual(P))
+        x, _ = spla.gmres(op, rhs.reshape(-1), rtol=1e-12, atol=0.0, restart=80, maxiter=50)
+        P = P + 0.5 * (x.reshape(n, n) + x.reshape(n, n).T)
+        err = float(np.max(np.abs(residual(P)))) / scale
+        if err <= tol * max(1.0, float(np.max(np.abs(P)))):
+            break
+    if not np.all(np.isfinite(P)) or err > 1e-8:
+        raise NotSolvableError(
+            "gain",
+            f"the generalised Lyapunov equation did not converge (relative residual {err:.1e}): "
+            "the closed loop is not mean-square stable, or nearly not",
+            _REF,
+        )
+    return P
+
+
+def _congruence(X: np.ndarray, K2: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """sum_j X_j' K2 Y_j, by matrix products (O(d n^3))."""
+    return sum((Xj.T @ K2 @ Yj for Xj, Yj in zip(X, Y)), np.zeros((X.shape[2], Y.shape[2])))
 
 
 def _parts(K2, A, B, C, D, M, R, N):
-    S = B.T @ K2 + np.einsum("jai,ab,jbc->ic", D, K2, C) - R.T
-    N_eff = N - np.einsum("jai,ab,jbc->ic", D, K2, D)
+    S = B.T @ K2 + _congruence(D, K2, C) - R.T
+    N_eff = N - _congruence(D, K2, D)
     return S, N_eff
 
 
@@ -104,48 +226,75 @@ def riccati_residual(
 ) -> np.ndarray:
     """rho K2 - (A'K2 + K2A + sum C'K2C - M + S'N_eff^{-1}S), the Riccati residual matrix."""
     S, N_eff = _parts(K2, A, B, C, D, M, R, N)
-    rhs = A.T @ K2 + K2 @ A + np.einsum("jai,ab,jbc->ic", C, K2, C) - M
+    rhs = A.T @ K2 + K2 @ A + _congruence(C, K2, C) - M
     rhs = rhs + S.T @ np.linalg.solve(N_eff, S)
     return rho * K2 - rhs
 
 
+def relative_residual(K2, A, B, C, D, M, R, N, rho) -> float:
+    """max |Riccati residual| over the largest of its terms' magnitudes (rho K2, A'K2 + K2A,
+    sum C'K2C, M, S'N_eff^-1 S; at least 1): a backward-error measure that badly scaled
+    problems (|A| ~ 1e6) and rho -> 0 do not distort."""
+    S, N_eff = _parts(K2, A, B, C, D, M, R, N)
+    AK = A.T @ K2
+    quad = S.T @ np.linalg.solve(N_eff, S)
+    noise = _congruence(C, K2, C)
+    terms = (rho * K2, AK + AK.T, noise, M, quad)
+    scale = max(1.0, *(float(np.max(np.abs(t))) for t in terms))
+    res = rho * K2 - (AK + AK.T + noise - M + quad)
+    return float(np.max(np.abs(res))) / scale
+
+
 def _evaluate_gain(K, A, B, C, D, M, R, N, rho) -> np.ndarray:
-    """Quadratic coefficient of the value of the feedback gain K (generalised Lyapunov)."""
+    """Quadratic coefficient of the value of the feedback gain K: the generalised Lyapunov
+    equation (A_bar - rho/2)'P + P(A_bar - rho/2) + sum_j C_bar_j'P C_bar_j = W."""
     n = A.shape[0]
-    eye = np.eye(n)
-    Ah = (A + B @ K - 0.5 * rho * eye).T
-    L = np.kron(Ah, eye) + np.kron(eye, Ah)
-    for Cj, Dj in zip(C, D):
-        Cb = (Cj + Dj @ K).T
-        L = L + np.kron(Cb, Cb)
+    Ah = A + B @ K - 0.5 * rho * np.eye(n)
     W = M + R @ K + K.T @ R.T + K.T @ N @ K
-    P = np.linalg.solve(L, W.reshape(-1)).reshape(n, n)
-    return 0.5 * (P + P.T)
+    return generalised_lyapunov(Ah, C + D @ K, 0.5 * (W + W.T))
+
+
+_LAST_RATE: dict = {}
 
 
 def _rate(K, A, B, C, D, rho) -> float:
-    return ms_growth_rate(A + B @ K, C + D @ K) - rho
+    """The closed loop's mean-square growth rate minus rho; the last one is remembered (a
+    stage's final check and the solution's report ask for the same gain)."""
+    key = tuple(np.asarray(a).tobytes() for a in (K, A, B, C, D)) + (rho,)
+    if _LAST_RATE.get("key") != key:
+        _LAST_RATE.update(key=key, value=ms_growth_rate(A + B @ K, C + D @ K) - rho)
+    return _LAST_RATE["value"]
+
+
+#: A Newton-Kleinman run that no longer lowers the residual is accepted below this level (the
+#: round-off floor of an ill-conditioned problem), and refused above it.
+FLOOR = 1e-9
 
 
 def _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history):
-    scale_ref = 1.0
-    K2 = None
+    """Newton-Kleinman from the stabilising gain K: (K2, K, ok). It stops at ``tol``, or at the
+    round-off floor (three steps without halving the residual, below FLOOR)."""
+    K2, best, stale = None, np.inf, 0
     for _ in range(max_iter):
-        K2 = _evaluate_gain(K, A, B, C, D, M, R, N, rho)
-        S, N_eff = _parts(K2, A, B, C, D, M, R, N)
+        try:
+            P = _evaluate_gain(K, A, B, C, D, M, R, N, rho)
+        except NotSolvableError:  # the gain stopped stabilising: a failed stage
+            return K2, K, False
+        S, N_eff = _parts(P, A, B, C, D, M, R, N)
         try:
             np.linalg.cholesky(N_eff)
         except np.linalg.LinAlgError:
             return K2, K, False
-        K = np.linalg.solve(N_eff, S)
-        scale_ref = max(1.0, float(np.max(np.abs(K2))))
-        res = float(np.max(np.abs(riccati_residual(K2, A, B, C, D, M, R, N, rho)))) / scale_ref
+        K2, K = P, np.linalg.solve(N_eff, S)
+        res = relative_residual(K2, A, B, C, D, M, R, N, rho)
         history.append(res)
-        if res < tol:
-            return K2, K, True
-        if _rate(K, A, B, C, D, rho) >= 0:
-            return K2, K, False
-    return K2, K, False
+        stale = stale + 1 if res > 0.5 * best else 0
+        best = min(best, res)
+        if res < tol or stale >= 3:
+            break
+    # one stability check per stage (the iterates of the definite case stay stabilising; a
+    # gain that does not is caught here, or by the Lyapunov solve failing on the way)
+    return K2, K, best <= FLOOR and _rate(K, A, B, C, D, rho) < 0
 
 
 def solve_stochastic_are(
@@ -201,12 +350,11 @@ def solve_stochastic_are(
         )
     S, N_eff = _parts(K2, A, B, C, D, M, R, N)
     K = np.linalg.solve(N_eff, S)
-    res = float(np.max(np.abs(riccati_residual(K2, A, B, C, D, M, R, N, rho))))
     return RiccatiSolution(
         K2=K2,
         gain=K,
         N_eff=N_eff,
-        residual=res / max(1.0, float(np.max(np.abs(K2)))),
+        residual=relative_residual(K2, A, B, C, D, M, R, N, rho),
         closed_loop_rate=_rate(K, A, B, C, D, rho),
         iterations=len(history),
         history=tuple(history),
@@ -217,7 +365,7 @@ def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
     """Homotopy in the noise scale s from 0 (discounted LQR) to 1."""
     n, m = B.shape
     K = np.zeros((m, n))
-    if _rate(K, A, B, C, D, rho) < 0:
+    if (np.any(C) or np.any(D)) and _rate(K, A, B, C, D, rho) < 0:  # else: the CARE start
         K2, K, ok = _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history)
         if ok:
             return K2, K, ok

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
-from ..evaluate import moment_system
+from ..evaluate import reward_vector
 from ..policy import Policy
 from . import kernels
 from .generic import simulate_block
@@ -72,7 +72,7 @@ def coefficients(name: str, model: Any, policy: Policy) -> tuple:
             p = model
             return (p.A, p.B, p.C, p.D, p.M, p.R, p.N, p.P, p.Q, K, k, L, entropy_term(p, policy))
         n, p = model.n, model
-        ell = moment_system(p, policy).ell
+        ell = reward_vector(p, policy)
         return (
             p.A + p.B @ K,
             p.B @ k,

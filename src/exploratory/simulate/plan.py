@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import NotAdmissibleError, NotSolvableError, ParameterError
-from ..evaluate import PolicyEvaluation, evaluate_policy, moment_system
+from ..evaluate import PolicyEvaluation, evaluate_policy, reward_vector
 from ..policy import DiracPolicy, LinearGaussianPolicy, Policy
 from ..problem import ControlledDiffusion, LQProblem
 from . import kernels
@@ -65,7 +65,7 @@ def scalar_sde_coefficients(problem: LQProblem, policy: Policy) -> tuple[float, 
     dX = (aX + b)dt + sqrt((c1 X + c2)^2 + dd) dW and g = q2 X^2 + q1 X + q0."""
     K, k, var = (float(np.ravel(a)[0]) for a in linear_parts(policy))
     A, B, C, D = (float(getattr(problem, s).reshape(-1)[0]) for s in "ABCD")
-    ell = moment_system(problem, policy).ell
+    ell = reward_vector(problem, policy)
     return (A + B * K, B * k, C + D * K, D * k, D * D * var, ell[2], ell[1], ell[0])
 
 
