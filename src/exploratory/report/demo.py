@@ -550,7 +550,8 @@ def learning(p: LQProblem, out: Path, quick: bool) -> Section:
             med = np.median(np.array(list(ref.values())), axis=0)
             ax.loglog(budgets, med, "s--", color="grey", label="q-learning, ANCHORS, median")
         if sac_points:
-            ax.loglog(*zip(*sac_points), "kx-", ms=9, label="SAC (its linear-Gaussian fit), ANCHORS, median (committed)")
+            label = "SAC (its linear-Gaussian fit), ANCHORS, median (committed)"
+            ax.loglog(*zip(*sac_points), "kx-", ms=9, label=label)
         ax.axhline(0.01, color="grey", ls=":", label="1 % gap")
         ax.set_xlabel("environment steps (dt = 0.05)")
         ax.set_ylabel("gap left (exact)")
