@@ -95,7 +95,20 @@ def _ms_operator(A_bar: np.ndarray, C_bar: np.ndarray):
     return apply
 
 
+_LAST_RATE: dict = {}
+
+
 def ms_growth_rate(A_bar: np.ndarray, C_bar: np.ndarray) -> float:
+    """The mean-square growth rate (:func:`_ms_growth_rate`); the last one is remembered, since
+    the solver's last stage, its report and the closed form's ask for the same closed loop."""
+    A_bar, C_bar = np.asarray(A_bar, float), np.asarray(C_bar, float)
+    key = (A_bar.shape, C_bar.shape, A_bar.tobytes(), C_bar.tobytes())
+    if _LAST_RATE.get("key") != key:
+        _LAST_RATE.update(key=key, value=_ms_growth_rate(A_bar, C_bar))
+    return _LAST_RATE["value"]
+
+
+def _ms_growth_rate(A_bar: np.ndarray, C_bar: np.ndarray) -> float:
     """Spectral abscissa of X -> A_bar X + X A_bar' + sum_j C_bar_j X C_bar_j'.
 
     The second moments E[XX'] of dx = A_bar x dt + sum_j C_bar_j x dW_j grow like e^{rate t}.
@@ -254,16 +267,17 @@ def _evaluate_gain(K, A, B, C, D, M, R, N, rho) -> np.ndarray:
     return generalised_lyapunov(Ah, C + D @ K, 0.5 * (W + W.T))
 
 
-_LAST_RATE: dict = {}
-
-
 def _rate(K, A, B, C, D, rho) -> float:
-    """The closed loop's mean-square growth rate minus rho; the last one is remembered (a
-    stage's final check and the solution's report ask for the same gain)."""
-    key = tuple(np.asarray(a).tobytes() for a in (K, A, B, C, D)) + (rho,)
-    if _LAST_RATE.get("key") != key:
-        _LAST_RATE.update(key=key, value=ms_growth_rate(A + B @ K, C + D @ K) - rho)
-    return _LAST_RATE["value"]
+    """The closed loop's mean-square growth rate minus rho."""
+    return ms_growth_rate(A + B @ K, C + D @ K) - rho
+
+
+def _stabilising(K, A, B, C, D, rho) -> bool:
+    """Whether K is mean-square stabilising at rate rho; the rate is at least twice the drift's
+    spectral abscissa, which settles most refusals without the operator's eigenvalue."""
+    if 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) >= rho:
+        return False
+    return _rate(K, A, B, C, D, rho) < 0
 
 
 #: A Newton-Kleinman run that no longer lowers the residual is accepted below this level (the
@@ -294,7 +308,7 @@ def _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history):
             break
     # one stability check per stage (the iterates of the definite case stay stabilising; a
     # gain that does not is caught here, or by the Lyapunov solve failing on the way)
-    return K2, K, best <= FLOOR and _rate(K, A, B, C, D, rho) < 0
+    return K2, K, best <= FLOOR and _stabilising(K, A, B, C, D, rho)
 
 
 def solve_stochastic_are(
@@ -333,7 +347,7 @@ def solve_stochastic_are(
             raise ParameterError(
                 "initial_gain", f"must be a finite ({m}, {n}) matrix, got shape {K0.shape}", _REF
             )
-        if _rate(K0, A, B, C, D, rho) >= 0:
+        if not _stabilising(K0, A, B, C, D, rho):
             raise NotSolvableError(
                 "initial_gain", "is not mean-square stabilising at rate rho", _REF
             )
@@ -365,7 +379,7 @@ def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
     """Homotopy in the noise scale s from 0 (discounted LQR) to 1."""
     n, m = B.shape
     K = np.zeros((m, n))
-    if (np.any(C) or np.any(D)) and _rate(K, A, B, C, D, rho) < 0:  # else: the CARE start
+    if (np.any(C) or np.any(D)) and _stabilising(K, A, B, C, D, rho):  # else: the CARE start
         K2, K, ok = _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history)
         if ok:
             return K2, K, ok
@@ -379,7 +393,9 @@ def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
     while s < 1.0:
         s_new = min(1.0, s + step)
         Cs, Ds = s_new * C, s_new * D
-        if _rate(K, A, B, Cs, Ds, rho) < 0:
+        if 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) < rho:
+            # the full test is the stage's own (its Lyapunov solves fail on a gain that does
+            # not stabilise, and its last gain is checked): only the cheap bound here
             K2_try, K_try, ok = _kleinman(K, A, B, Cs, Ds, M, R, N, rho, tol, max_iter, history)
             if ok:
                 s, K2, K = s_new, K2_try, K_try
