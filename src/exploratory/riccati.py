@@ -95,7 +95,7 @@ def _ms_operator(A_bar: np.ndarray, C_bar: np.ndarray):
     return apply
 
 
-_LAST_RATE: dict = {}
+_LAST_RATE: list = [None]  # one (key, rate) pair, replaced as a whole (safe across threads)
 
 
 def ms_growth_rate(A_bar: np.ndarray, C_bar: np.ndarray) -> float:
@@ -103,9 +103,12 @@ def ms_growth_rate(A_bar: np.ndarray, C_bar: np.ndarray) -> float:
     the solver's last stage, its report and the closed form's ask for the same closed loop."""
     A_bar, C_bar = np.asarray(A_bar, float), np.asarray(C_bar, float)
     key = (A_bar.shape, C_bar.shape, A_bar.tobytes(), C_bar.tobytes())
-    if _LAST_RATE.get("key") != key:
-        _LAST_RATE.update(key=key, value=_ms_growth_rate(A_bar, C_bar))
-    return _LAST_RATE["value"]
+    last = _LAST_RATE[0]
+    if last is not None and last[0] == key:
+        return last[1]
+    rate = _ms_growth_rate(A_bar, C_bar)
+    _LAST_RATE[0] = (key, rate)
+    return rate
 
 
 def _ms_growth_rate(A_bar: np.ndarray, C_bar: np.ndarray) -> float:
@@ -198,13 +201,13 @@ def generalised_lyapunov(
 
     P = np.zeros_like(W)
     scale = max(float(np.max(np.abs(W))), 1e-300)
-    for _ in range(4):  # GMRES, then iterative refinement on the true residual
+    for k in range(4):  # GMRES, then iterative refinement on the true residual
         rhs = solve(residual(P))
-        x, _ = spla.gmres(op, rhs.reshape(-1), rtol=1e-12, atol=0.0, restart=80, maxiter=50)
+        x, _ = spla.gmres(op, rhs.reshape(-1), rtol=1e-12, atol=0.0, restart=80, maxiter=10)
         P = P + 0.5 * (x.reshape(n, n) + x.reshape(n, n).T)
         err = float(np.max(np.abs(residual(P)))) / scale
-        if err <= tol * max(1.0, float(np.max(np.abs(P)))):
-            break
+        if err <= tol * max(1.0, float(np.max(np.abs(P)))) or (k == 0 and err > 1e-6):
+            break  # converged, or far from it after 800 Krylov steps: not mean-square stable
     if not np.all(np.isfinite(P)) or err > 1e-8:
         raise NotSolvableError(
             "gain",
