@@ -77,16 +77,16 @@ def _scipy(a, b, q, r):
 @pytest.mark.parametrize("case", _real_cases(), ids=lambda c: f"carex-case-{c[0]}")
 def test_carex_against_scipy(case):
     """Every real case whose stabilising solution has a closed-loop margin (spectral abscissa
-    below -1e-6) is matched to 1e-6 relative; where SciPy's own residual is poor, ours is
-    smaller. Cases at the stability boundary (no strictly stabilising solution to the
-    precision of the data) are skipped, and say so."""
+    below -1e-10; case 10 has -3.8e-8) is matched to 1e-6 relative; where SciPy's own residual
+    is poor, ours is smaller. Case 13, at the stability boundary (-5e-13: no strictly
+    stabilising solution to the precision of the data), is skipped, and says so."""
     i, a, b, q, r, known = case
-    if a.shape[0] > 200:  # case 19 (n = 421), refused in 25 s: benchmarks/riccati_scale.py
+    if a.shape[0] > 200:  # case 19 (n = 421), refused in 5 s: benchmarks/riccati_scale.py
         pytest.skip(f"case {i}: n = {a.shape[0]}, measured in benchmarks/riccati_scale.py")
     X, abscissa = _scipy(a, b, q, r)
     if X is None:
         pytest.skip(f"case {i}: SciPy finds no solution")
-    if abscissa > -1e-6:
+    if abscissa > -1e-10:
         pytest.skip(f"case {i}: SciPy's closed loop is at the boundary ({abscissa:.1e})")
     C, D, R = _noise_free(a, b)
     try:

@@ -378,6 +378,18 @@ def solve_stochastic_are(
     )
 
 
+def _polished(K2, K, A, B, C, D, M, R, N, rho, tol, max_iter, history):
+    """Without noise: SciPy's CARE solution, polished by Newton-Kleinman where that lowers the
+    residual. Near the stability boundary the Lyapunov solves of the polish are singular; the
+    CARE solution is then kept if its residual is at the floor and its closed loop stable."""
+    start = relative_residual(K2, A, B, C, D, M, R, N, rho)
+    P, KP, ok = _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history)
+    if ok and relative_residual(P, A, B, C, D, M, R, N, rho) <= start:
+        return P, KP, True
+    stable = 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) < rho
+    return K2, K, bool(stable and start <= FLOOR)
+
+
 def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
     """Homotopy in the noise scale s from 0 (discounted LQR) to 1."""
     n, m = B.shape
@@ -391,6 +403,8 @@ def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
         K = -np.linalg.solve(N, B.T @ X + R.T)
     except (np.linalg.LinAlgError, ValueError):
         return None, None, False
+    if not (np.any(C) or np.any(D)):
+        return _polished(-X, K, A, B, C, D, M, R, N, rho, tol, max_iter, history)
     s, step = 0.0, 1.0
     K2 = None
     while s < 1.0:
