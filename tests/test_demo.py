@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from exploratory.cli import main
@@ -14,10 +15,37 @@ pytest.importorskip("matplotlib")
 pytest.importorskip("gymnasium")
 
 
+AXES: dict[str, list[tuple]] = {}  # per figure: (title, x label, y label, siblings) per axis
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    assert main(["demo", "--quick", "--out", str(out)]) == 0
+    """The quick demo, run once; each figure's axes are recorded as it is drawn."""
+    original = demo_mod._fig
+
+    def recording_fig(out, name, draw, size=(6.4, 4.0), ncols=1):
+        def record(ax):
+            draw(ax)
+            fig = next(iter(np.atleast_1d(ax))).figure
+            AXES[name] = [
+                (
+                    a.get_title(),
+                    a.get_xlabel(),
+                    a.get_ylabel(),
+                    len(a.get_shared_x_axes().get_siblings(a)),
+                )
+                for a in fig.axes
+            ]
+
+        return original(out, name, record, size, ncols)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(demo_mod, "_fig", recording_fig)
+    try:
+        out = tmp_path_factory.mktemp("report")
+        assert main(["demo", "--quick", "--out", str(out)]) == 0
+    finally:
+        mp.undo()
     return out, json.loads((out / "report.json").read_text())
 
 
@@ -144,38 +172,17 @@ def test_report_tables_show_meaningful_digits(report):
     assert "<th>rho</th>" in page and '{"A"' not in page
 
 
-def test_every_figure_axis_is_labelled_and_holds_one_quantity(tmp_path, monkeypatch):
-    """Each plotting axis has both labels and no twin axis (one quantity per axis)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from exploratory import LQProblem
-    from exploratory.examples import DEMO
-
-    seen = {}
-
-    def capture(out, name, draw, size=(6.4, 4.0), ncols=1):
-        fig, ax = plt.subplots(1, ncols, figsize=size, constrained_layout=True)
-        draw(ax)
-        seen[name] = [a for a in fig.axes if a.get_label() != "inset_axes"]
-        return None
-
-    monkeypatch.setattr(demo_mod, "_fig", capture)
-    p = LQProblem.from_dict(DEMO)
-    for make in demo_mod.SECTIONS:
-        if make.__name__ in ("learning", "relaxed_construction"):
-            continue  # the slow ones; their axes are labelled in the report fixture's run
-        make(p, tmp_path, True)
-    for name, axes in seen.items():
-        for ax in axes:
-            if ax.get_title() == "zoom":
+def test_every_figure_axis_is_labelled_and_holds_one_quantity(report):
+    """Each plotting axis of every figure has both labels and no twin axis (one quantity per
+    axis); the zoom inset of variance_vs_D is exempt."""
+    _, rep = report
+    assert set(AXES) == {sec["figure"][:-4] for sec in rep.values()}
+    for name, axes in AXES.items():
+        for title, xlabel, ylabel, siblings in axes:
+            if title == "zoom":
                 continue
-            assert ax.get_xlabel() and ax.get_ylabel(), (name, ax.get_title())
-        twins = [a for a in axes if a.get_shared_x_axes().get_siblings(a) != [a]]
-        assert not twins, name
-    plt.close("all")
+            assert xlabel and ylabel, (name, title)
+            assert siblings == 1, (name, title)  # a twinx axis shares x with another
 
 
 def test_exploration_cost_points_are_independent_estimates(report):
