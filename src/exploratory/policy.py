@@ -245,17 +245,11 @@ class LinearGaussianPolicy(Policy):
         missing = [k for k in ("mean_gain", "mean_offset", "covariance") if k not in d]
         if missing:
             raise ParameterError(",".join(missing), "missing key(s) of the policy file")
+        from .problem import _kind  # number, array of numbers, or other (as for A..Q)
+
         for k in ("mean_gain", "mean_offset", "covariance"):
             v = d[k]
-            bad = isinstance(v, (bool, str)) or v is None
-            if not bad:
-                try:
-                    arr = np.asarray(v, dtype=float)
-                except (TypeError, ValueError):
-                    bad = True
-                else:
-                    bad = not np.all(np.isfinite(arr))
-            if bad:
+            if _kind(v) == "other" or not np.all(np.isfinite(np.asarray(v, dtype=float))):
                 raise ParameterError(
                     k, f"must be a finite number or nested lists of numbers, got {v!r}"
                 )

@@ -46,10 +46,10 @@ def _kind(v: Any) -> str:
         return "number"
     if isinstance(v, (list, tuple, np.ndarray)):
         try:
-            arr = np.asarray(v, dtype=float)
+            np.asarray(v, dtype=float)
         except (TypeError, ValueError):
             return "other"
-        return "array" if arr.dtype != bool and not _has_bool(v) else "other"
+        return "other" if _has_bool(v) else "array"
     return "other"
 
 

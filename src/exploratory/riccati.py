@@ -229,6 +229,13 @@ def _parts(K2, A, B, C, D, M, R, N):
     return S, N_eff
 
 
+def _residual_terms(K2, A, B, C, D, M, R, N, rho) -> tuple[np.ndarray, ...]:
+    """The terms of the Riccati equation: rho K2, A'K2 + K2A, sum C'K2C, M, S'N_eff^-1 S."""
+    S, N_eff = _parts(K2, A, B, C, D, M, R, N)
+    drift = A.T @ K2 + K2 @ A
+    return rho * K2, drift, _congruence(C, K2, C), M, S.T @ np.linalg.solve(N_eff, S)
+
+
 def riccati_residual(
     K2: np.ndarray,
     A: np.ndarray,
@@ -241,24 +248,18 @@ def riccati_residual(
     rho: float,
 ) -> np.ndarray:
     """rho K2 - (A'K2 + K2A + sum C'K2C - M + S'N_eff^{-1}S), the Riccati residual matrix."""
-    S, N_eff = _parts(K2, A, B, C, D, M, R, N)
-    rhs = A.T @ K2 + K2 @ A + _congruence(C, K2, C) - M
-    rhs = rhs + S.T @ np.linalg.solve(N_eff, S)
-    return rho * K2 - rhs
+    lhs, drift, noise, M_, quad = _residual_terms(K2, A, B, C, D, M, R, N, rho)
+    return lhs - (drift + noise - M_ + quad)
 
 
 def relative_residual(K2, A, B, C, D, M, R, N, rho) -> float:
     """max |Riccati residual| over the largest of its terms' magnitudes (rho K2, A'K2 + K2A,
     sum C'K2C, M, S'N_eff^-1 S; at least 1): a backward-error measure that badly scaled
     problems (|A| ~ 1e6) and rho -> 0 do not distort."""
-    S, N_eff = _parts(K2, A, B, C, D, M, R, N)
-    AK = A.T @ K2
-    quad = S.T @ np.linalg.solve(N_eff, S)
-    noise = _congruence(C, K2, C)
-    terms = (rho * K2, AK + AK.T, noise, M, quad)
+    terms = _residual_terms(K2, A, B, C, D, M, R, N, rho)
+    lhs, drift, noise, M_, quad = terms
     scale = max(1.0, *(float(np.max(np.abs(t))) for t in terms))
-    res = rho * K2 - (AK + AK.T + noise - M + quad)
-    return float(np.max(np.abs(res))) / scale
+    return float(np.max(np.abs(lhs - (drift + noise - M_ + quad)))) / scale
 
 
 def _evaluate_gain(K, A, B, C, D, M, R, N, rho) -> np.ndarray:
@@ -275,12 +276,16 @@ def _rate(K, A, B, C, D, rho) -> float:
     return ms_growth_rate(A + B @ K, C + D @ K) - rho
 
 
+def _drift_bound_holds(K, A, B, rho) -> bool:
+    """The necessary condition 2 max Re eig(A + BK) < rho: the mean-square rate is at least
+    twice the drift's spectral abscissa (and equal to it without noise)."""
+    return 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) < rho
+
+
 def _stabilising(K, A, B, C, D, rho) -> bool:
-    """Whether K is mean-square stabilising at rate rho; the rate is at least twice the drift's
-    spectral abscissa, which settles most refusals without the operator's eigenvalue."""
-    if 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) >= rho:
-        return False
-    return _rate(K, A, B, C, D, rho) < 0
+    """Whether K is mean-square stabilising at rate rho; the drift bound settles most
+    refusals without the operator's eigenvalue."""
+    return _drift_bound_holds(K, A, B, rho) and _rate(K, A, B, C, D, rho) < 0
 
 
 #: A Newton-Kleinman run that no longer lowers the residual is accepted below this level (the
@@ -386,8 +391,7 @@ def _polished(K2, K, A, B, C, D, M, R, N, rho, tol, max_iter, history):
     P, KP, ok = _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history)
     if ok and relative_residual(P, A, B, C, D, M, R, N, rho) <= start:
         return P, KP, True
-    stable = 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) < rho
-    return K2, K, bool(stable and start <= FLOOR)
+    return K2, K, bool(_drift_bound_holds(K, A, B, rho) and start <= FLOOR)
 
 
 def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
@@ -410,7 +414,7 @@ def _continuation(A, B, C, D, M, R, N, rho, tol, max_iter, history):
     while s < 1.0:
         s_new = min(1.0, s + step)
         Cs, Ds = s_new * C, s_new * D
-        if 2.0 * float(np.max(np.linalg.eigvals(A + B @ K).real)) < rho:
+        if _drift_bound_holds(K, A, B, rho):
             # the full test is the stage's own (its Lyapunov solves fail on a gain that does
             # not stabilise, and its last gain is checked): only the cheap bound here
             K2_try, K_try, ok = _kleinman(K, A, B, Cs, Ds, M, R, N, rho, tol, max_iter, history)
