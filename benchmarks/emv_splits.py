@@ -1,0 +1,36 @@
+"""The markets and seeds on which the mean-variance learners are developed and judged.
+
+Fixed before the martingale learner (``exploratory.applications.emv_martingale``) was written
+or run: it is developed on ``DEV`` only and reported on ``TEST``. ``TEST`` is the grid of
+markets a user of the library asks for (mu in {-0.5, -0.3, -0.1, 0.1, 0.3, 0.5}, sigma in
+{0.1, 0.2, 0.3, 0.4}, r = 0.02, lam = 2), with five seeds; ``DEV`` holds markets off that grid
+and other seeds. The non-stationary markets are two-regime markets (``RegimeMarket``): the
+regime switches within episodes, and both drifts move by a random walk between episodes; the
+test episodes are drawn from the market as it stands after the last training episode.
+
+Every market: x0 = 1, z = 1.4, T = 1, dt = 1/252, 20 000 training episodes.
+"""
+
+from __future__ import annotations
+
+R, LAM, X0, Z, T, DT, EPISODES = 0.02, 2.0, 1.0, 1.4, 1.0, 1 / 252, 20_000
+
+#: The stationary (GBM) markets, (mu, sigma), and the seeds.
+TEST_MARKETS = tuple(
+    (mu, sigma) for mu in (-0.5, -0.3, -0.1, 0.1, 0.3, 0.5) for sigma in (0.1, 0.2, 0.3, 0.4)
+)
+TEST_SEEDS = (0, 1, 2, 3, 4)
+DEV_MARKETS = ((0.2, 0.15), (-0.2, 0.25), (0.05, 0.35), (0.4, 0.12), (-0.4, 0.3), (0.15, 0.5))
+DEV_SEEDS = (100, 101)
+
+#: The non-stationary markets: (regimes, switch_rate per year, drift of mu per episode).
+TEST_REGIME_MARKETS = (
+    (((0.3, 0.2), (-0.1, 0.3)), 2.0, 0.0),
+    (((0.3, 0.2), (0.1, 0.2)), 0.0, 0.002),
+    (((0.5, 0.3), (-0.2, 0.2)), 4.0, 0.002),
+    (((-0.3, 0.2), (0.1, 0.3)), 1.0, 0.001),
+)
+DEV_REGIME_MARKETS = (
+    (((0.2, 0.15), (-0.05, 0.25)), 3.0, 0.0),
+    (((0.25, 0.25), (0.15, 0.25)), 0.0, 0.0015),
+)
