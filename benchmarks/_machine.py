@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import sys
 from datetime import datetime, timezone
+from pathlib import Path
 
 import numpy as np
 
@@ -25,3 +27,11 @@ def machine(**versions: str) -> dict[str, object]:
         "exploratory": exploratory.__version__,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def save(stem: Path, res: dict, markdown: str) -> None:
+    """Write ``res`` to ``stem``.json and ``markdown`` to ``stem``.md, and print the latter."""
+    stem.parent.mkdir(exist_ok=True)
+    stem.with_suffix(".json").write_text(json.dumps(res, indent=1, default=str))
+    stem.with_suffix(".md").write_text(markdown)
+    print(markdown)

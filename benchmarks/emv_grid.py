@@ -1,23 +1,34 @@
 """Mean-variance portfolios over the grid of markets, out of sample, against the omniscient optimum.
 
-Run:  python benchmarks/emv_grid.py [--seeds 0 1 2] [--workers 2]
-Writes benchmarks/results/emv_grid.{json,md}.
+Run:  python benchmarks/emv_grid.py --split test [--workers 2]
+Writes benchmarks/results/emv_grid_{split}.{json,md}.
 
-The grid: mu in {-0.5, -0.3, -0.1, 0.1, 0.3, 0.5}, sigma in {0.1, 0.2, 0.3, 0.4}, r = 0.02,
-x0 = 1, z = 1.4, T = 1, dt = 1/252, lam = 2, GBM markets. For each learner and seed: 20 000
-training episodes (seed s), then the learned policy run by its mean on 10 000 fresh test
-episodes (an independent stream), beside the omniscient classical optimum on the same paths:
-terminal mean, variance, Sharpe ratio (E[x_T] - x0)/sd(x_T), and the wall time. Learners:
-``plug-in`` (estimate mu and sigma, play the classical optimum) and ``emv`` (the EMV algorithm
-of Wang and Zhou as docs/emv.md reads it, with the paper's step sizes). Nothing was tuned: both
-run with their defaults. Markets with |sharpe| sqrt(T) > 2 are marked: there the variance of
-the discretised optimum collapses at dt = 1/252, and its Sharpe ratio says more about the grid.
+The markets and seeds are those of ``benchmarks/emv_splits.py``, committed before the
+martingale learner was written: ``test`` is the grid mu in {-0.5, -0.3, -0.1, 0.1, 0.3, 0.5},
+sigma in {0.1, 0.2, 0.3, 0.4} with seeds 0-4, ``dev`` the markets and seeds it was developed
+on. r = 0.02, x0 = 1, z = 1.4, T = 1, dt = 1/252, lam = 2, GBM markets, 20 000 training
+episodes per run (seed s), then the learned portfolio run by its mean:
+
+* exactly (``terminal_moments``: E[x_T], Var(x_T) of the linear feedback on the daily grid, no
+  Monte Carlo error); the targets are judged on these;
+* on 10 000 fresh test episodes (an independent stream), beside the omniscient classical
+  optimum on the same paths (reported, not judged: the terminal wealth of a linear feedback is
+  log-normal-like, and its sample variance falls far below the true one where the gain is
+  large).
+
+Learners, all with their defaults (nothing tuned on ``test``): ``martingale`` (the library's,
+``exploratory.applications.emv_martingale``), ``plug-in`` (estimate mu and sigma, play the
+classical optimum) and ``emv`` (Wang and Zhou's EMV algorithm as docs/emv.md reads it).
+
+The mean constraint has an information floor: every learner meets it through an estimate of
+the market's Sharpe ratio from N T = 20 000 years of returns, whose standard deviation is at
+least 1/sqrt(N T) (the Cramer-Rao bound for the drift of a Brownian motion), and an error d in
+it moves E[x_T] by (z - x0) sharpe T / (e^{sharpe^2 T} - 1) d (docs/emv.md). The table gives
+that floor's standard deviation per market.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
 import time
@@ -27,118 +38,187 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import machine  # noqa: E402
+import emv_splits as S  # noqa: E402
+from _machine import machine, save  # noqa: E402
 
-MUS = (-0.5, -0.3, -0.1, 0.1, 0.3, 0.5)
-SIGMAS = (0.1, 0.2, 0.3, 0.4)
-R, EPISODES, TEST = 0.02, 20_000, 10_000
+LEARNERS = ("martingale", "plug-in", "emv")
+TEST_EPISODES = 10_000
 RESULTS = Path(__file__).parent / "results"
+
+
+def floor_sd(mu: float, sigma: float) -> float:
+    """The standard deviation of E[x_T] - z for an efficient learner (module docstring)."""
+    a = (mu - S.R) / sigma
+    return (S.Z - S.X0) * abs(a) * S.T / math.expm1(a * a * S.T) / math.sqrt(S.EPISODES * S.T)
+
+
+def training_z(market, rng) -> float:
+    """The training paths' own sampling error: the sum of their standard normals over
+    sqrt(their number), so that the Sharpe ratio estimated from them is off by z / sqrt(N T)."""
+    paths = market.paths(S.EPISODES, round(S.T / S.DT), S.DT, seed=rng)
+    drift = (market.mu - market.r - 0.5 * market.sigma**2) * S.DT
+    Z = (np.log1p(paths.returns) - drift) / (market.sigma * math.sqrt(S.DT))
+    return float(np.sum(Z) / math.sqrt(Z.size))
+
+
+def _learn(learner: str, p, market, rng):
+    from exploratory.applications.emv_learn import plug_in
+    from exploratory.applications.emv_martingale import martingale_learner
+    from exploratory.applications.emv_wang_zhou import emv_algorithm
+
+    if learner == "plug-in":
+        return plug_in(p, market, episodes=S.EPISODES, dt=S.DT, seed=rng), None
+    if learner == "martingale":
+        return martingale_learner(p, market, episodes=S.EPISODES, dt=S.DT, seed=rng).policy, None
+    res = emv_algorithm(p, market, episodes=S.EPISODES, dt=S.DT, seed=rng)
+    return res.policy, res.diverged
 
 
 def run(job: tuple) -> dict:
     from exploratory.applications.emv import EMVProblem, solve_emv
-    from exploratory.applications.emv_learn import emv_algorithm, out_of_sample, plug_in
+    from exploratory.applications.emv_learn import out_of_sample
     from exploratory.applications.market import Market
 
     mu, sigma, learner, seed = job
-    p = EMVProblem(mu=mu, sigma=sigma, r=R)
-    market = Market(mu, sigma, R)
+    p = EMVProblem(mu=mu, sigma=sigma, r=S.R, x0=S.X0, z=S.Z, T=S.T, lam=S.LAM)
+    market = Market(mu, sigma, S.R)
     train, test = np.random.SeedSequence(seed).spawn(2)
-    row = {"mu": mu, "sigma": sigma, "learner": learner, "seed": seed}
-    row["sharpe_sqrt_T"] = abs(p.sharpe) * math.sqrt(p.T)
-    row["closed_form_w"] = solve_emv(p).w
+    row = {"mu": mu, "sigma": sigma, "learner": learner, "seed": seed,
+           "sharpe_sqrt_T": abs(p.sharpe) * math.sqrt(p.T), "closed_form_w": solve_emv(p).w,
+           "floor_sd": floor_sd(mu, sigma)}  # fmt: skip
+    row["training_z"] = training_z(market, np.random.default_rng(train))
     t0 = time.perf_counter()
-    if learner == "plug-in":
-        pol = plug_in(p, market, episodes=EPISODES, seed=np.random.default_rng(train))
-    else:
-        res = emv_algorithm(p, market, episodes=EPISODES, seed=np.random.default_rng(train))
-        pol = res.policy
-        row["diverged_at"] = res.diverged
+    pol, diverged = _learn(learner, p, market, np.random.default_rng(train))
     row["train_seconds"] = time.perf_counter() - t0
+    row["diverged_at"] = diverged
     if pol is None:
         row["status"] = "diverged"
         return row
-    oos = out_of_sample(p, market, pol, episodes=TEST, seed=np.random.default_rng(test))
+    oos = out_of_sample(p, market, pol, episodes=TEST_EPISODES, dt=S.DT,
+                        seed=np.random.default_rng(test))  # fmt: skip
+    ex = oos.exact
     row.update(status="ok", w=pol.w, gain=pol.gain, **{
-        "mean": oos.terminal_mean, "mean_se": oos.mean_se, "variance": oos.terminal_variance,
-        "sharpe": oos.sharpe, "omniscient_mean": oos.omniscient_mean,
-        "omniscient_variance": oos.omniscient_variance, "omniscient_sharpe": oos.omniscient_sharpe,
+        "mean": ex["learned"]["terminal_mean"], "variance": ex["learned"]["terminal_variance"],
+        "sharpe": ex["learned"]["sharpe"], "omniscient_mean": ex["omniscient"]["terminal_mean"],
+        "omniscient_variance": ex["omniscient"]["terminal_variance"],
+        "omniscient_sharpe": ex["omniscient"]["sharpe"],
+        "mc_mean": oos.terminal_mean, "mc_mean_se": oos.mean_se,
+        "mc_variance": oos.terminal_variance, "mc_sharpe": oos.sharpe,
+        "mc_omniscient_sharpe": oos.omniscient_sharpe,
     })  # fmt: skip
     return row
 
 
-def markdown(res: dict) -> str:
-    m = res["machine"]
+def _summary(rows: list[dict]) -> list[str]:
     lines = [
-        "# Mean-variance portfolios over the grid of markets (out of sample)",
-        "",
-        f"Command: `python benchmarks/emv_grid.py --seeds {' '.join(map(str, res['seeds']))}`. "
-        f"Machine: {m['platform']}, {m['cpus']} CPUs, numpy {m['numpy']}, {m['date']}. Wall "
-        f"time {res['seconds']:.0f} s. GBM markets, r = 0.02, x0 = 1, z = 1.4, T = 1, dt = "
-        "1/252, lam = 2; 20 000 training episodes; 10 000 test episodes per run, the omniscient "
-        "classical optimum on the same paths. Sharpe = (E[x_T] - x0)/sd(x_T). A market marked "
-        "* has |sharpe| sqrt(T) > 2.",
-        "",
-        "| learner | runs | diverged | abs(E[x_T] - z) <= 0.02 | Sharpe >= 0.9 x omniscient "
-        "(markets with abs(sharpe) sqrt(T) <= 2) | median train s |",
-        "|---|---|---|---|---|---|",
-    ]
-    for learner in ("plug-in", "emv"):
-        rows = [r for r in res["rows"] if r["learner"] == learner]
-        ok = [r for r in rows if r["status"] == "ok"]
-        mean_ok = sum(abs(r["mean"] - 1.4) <= 0.02 for r in ok)
-        inner = [r for r in rows if r["sharpe_sqrt_T"] <= 2]
-        sharpe_ok = sum(r["status"] == "ok" and r["sharpe"] >= 0.9 * r["omniscient_sharpe"]
-                        for r in inner)  # fmt: skip
-        med = float(np.median([r["train_seconds"] for r in rows]))
-        lines.append(
-            f"| {learner} | {len(rows)} | {len(rows) - len(ok)} | {mean_ok} of {len(rows)} | "
-            f"{sharpe_ok} of {len(inner)} | {med:.2f} |"
-        )
-    lines += [
-        "",
-        "## Per market (median over seeds; diverged runs counted as missing)",
-        "",
-        "| mu | sigma | learner | ok runs | E[x_T] | Var(x_T) | Sharpe | omniscient Sharpe |",
+        "| learner | runs | diverged | abs(E[x_T] - z) <= 0.02 | Sharpe >= 0.9 x omniscient, "
+        "abs(sharpe) sqrt(T) <= 2 | the same, all markets | RMS (E[x_T] - z) / floor sd, "
+        "abs(sharpe) sqrt(T) <= 2 | "
+        "median train s |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for mu in MUS:
-        for sigma in SIGMAS:
-            for learner in ("plug-in", "emv"):
-                rows = [r for r in res["rows"]
-                        if (r["mu"], r["sigma"], r["learner"]) == (mu, sigma, learner)]  # fmt: skip
-                ok = [r for r in rows if r["status"] == "ok"]
-                mark = "*" if rows[0]["sharpe_sqrt_T"] > 2 else ""
-                if not ok:
-                    lines.append(f"| {mu} | {sigma}{mark} | {learner} | 0 of {len(rows)} | "
-                                 "diverged | | | |")  # fmt: skip
-                    continue
-                med = {k: float(np.median([r[k] for r in ok]))
-                       for k in ("mean", "variance", "sharpe", "omniscient_sharpe")}  # fmt: skip
-                lines.append(
-                    f"| {mu} | {sigma}{mark} | {learner} | {len(ok)} of {len(rows)} | "
-                    f"{med['mean']:.4f} | {med['variance']:.3g} | {med['sharpe']:.3g} | "
-                    f"{med['omniscient_sharpe']:.3g} |"
-                )
-    return "\n".join(lines) + "\n"
+    for learner in LEARNERS:
+        rs = [r for r in rows if r["learner"] == learner]
+        ok = [r for r in rs if r["status"] == "ok"]
+        mean_ok = sum(abs(r["mean"] - S.Z) <= 0.02 for r in ok)
+        inner = [r for r in rs if r["sharpe_sqrt_T"] <= 2]
+        good = [r["status"] == "ok" and r["sharpe"] >= 0.9 * r["omniscient_sharpe"] for r in rs]
+        inner_ok = sum(g for g, r in zip(good, rs) if r["sharpe_sqrt_T"] <= 2)
+        z = [(r["mean"] - S.Z) / r["floor_sd"] for r in ok if r["sharpe_sqrt_T"] <= 2]
+        rms = math.sqrt(np.mean(np.square(z))) if z else math.nan
+        med = float(np.median([r["train_seconds"] for r in rs]))
+        lines.append(
+            f"| {learner} | {len(rs)} | {len(rs) - len(ok)} | {mean_ok} of {len(rs)} | "
+            f"{inner_ok} of {len(inner)} | {sum(good)} of {len(rs)} | {rms:.2f} | {med:.2f} |"
+        )
+    return lines
+
+
+def _per_market(rows: list[dict], markets) -> list[str]:
+    lines = [
+        "| mu | sigma | floor sd | learner | ok runs | worst abs(E[x_T] - z) | median Var(x_T) | "
+        "min Sharpe / omniscient | median Sharpe | omniscient Sharpe | MC Sharpe (median) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for mu, sigma in markets:
+        for learner in LEARNERS:
+            rs = [r for r in rows if (r["mu"], r["sigma"], r["learner"]) == (mu, sigma, learner)]
+            ok = [r for r in rs if r["status"] == "ok"]
+            mark = "*" if rs[0]["sharpe_sqrt_T"] > 2 else ""
+            fl = rs[0]["floor_sd"]
+            head = f"| {mu} | {sigma}{mark} | {fl:.4f} | {learner} | {len(ok)} of {len(rs)} |"
+            if not ok:
+                lines.append(head + " diverged | | | | | |")
+                continue
+            worst = max(abs(r["mean"] - S.Z) for r in ok)
+            ratio = min(r["sharpe"] / r["omniscient_sharpe"] for r in ok)
+            med = {k: float(np.median([r[k] for r in ok]))
+                   for k in ("variance", "sharpe", "omniscient_sharpe", "mc_sharpe")}  # fmt: skip
+            lines.append(
+                f"{head} {worst:.4f} | {med['variance']:.3g} | {ratio:.3f} | {med['sharpe']:.3g} | "
+                f"{med['omniscient_sharpe']:.3g} | {med['mc_sharpe']:.3g} |"
+            )
+    return lines
+
+
+def markdown(res: dict) -> str:
+    m = res["machine"]
+    head = [
+        f"# Mean-variance portfolios over the {res['split']} markets (out of sample)",
+        "",
+        f"Command: `python benchmarks/emv_grid.py --split {res['split']}`. Machine: "
+        f"{m['platform']}, {m['cpus']} CPUs, numpy {m['numpy']}, exploratory "
+        f"{m['exploratory']}, {m['date']}. Wall time {res['seconds']:.0f} s. Split fixed at "
+        "commit f7969d4 (benchmarks/emv_splits.py), before the martingale learner was written. "
+        f"GBM markets, seeds {', '.join(map(str, res['seeds']))}; r = 0.02, x0 = 1, z = 1.4, "
+        "T = 1, dt = 1/252, lam = 2; 20 000 training episodes per run. E[x_T], Var(x_T) and "
+        "Sharpe = (E[x_T] - x0)/sd(x_T) are the exact values of the learned portfolio run by its "
+        "mean on the daily grid; the omniscient classical optimum (continuous-time gain and w, "
+        "on the same grid) beside it. MC Sharpe: the same policy on 10 000 test episodes. A "
+        "market marked * has abs(sharpe) sqrt(T) > 2. Floor sd: the standard deviation of "
+        "E[x_T] - z that an efficient estimator of the Sharpe ratio from the same data has.",
+        "",
+    ]
+    return "\n".join(head + _summary(res["rows"]) + [""] + _per_seed(res["rows"])
+                     + ["", "## Per market", ""]
+                     + _per_market(res["rows"], res["markets"])) + "\n"  # fmt: skip
+
+
+def _per_seed(rows: list[dict]) -> list[str]:
+    """How far each seed's training paths are from their mean (training_z), beside each
+    learner's (E[x_T] - z) / floor sd, sign-corrected by the Sharpe ratio's sign: an efficient
+    learner's is -z (an estimate of the Sharpe ratio too high by z / sqrt(N T) moves E[x_T]
+    by -sign(sharpe) z floor sd), the same in every market."""
+    lines = [
+        "Per seed, over the markets with abs(sharpe) sqrt(T) <= 2: the training paths' z-score "
+        "(the sum of their standard normals over the square root of their number) and each "
+        "learner's median of -sign(sharpe) (E[x_T] - z) / floor sd. An efficient learner's is "
+        "z: its error in the mean constraint is the sampling error of its training data.",
+        "",
+        "| seed | training z | " + " | ".join(LEARNERS[:2]) + " |",
+        "|---|---|" + "---|" * 2,
+    ]
+    for seed in sorted({r["seed"] for r in rows}):
+        rs = [r for r in rows if r["seed"] == seed and r["sharpe_sqrt_T"] <= 2]
+        cells = []
+        for learner in LEARNERS[:2]:
+            v = [-np.sign(r["mu"] - S.R) * (r["mean"] - S.Z) / r["floor_sd"] for r in rs
+                 if r["learner"] == learner and r["status"] == "ok"]  # fmt: skip
+            cells.append(f"{np.median(v):+.2f}")
+        lines.append(f"| {seed} | {rs[0]['training_z']:+.2f} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--workers", type=int, default=2)
-    args = ap.parse_args()
+    args = S.arguments(__doc__.splitlines()[0])
+    markets, seeds = S.pick(args.split, regime=False)
     t0 = time.perf_counter()
-    jobs = [(mu, s, learner, seed) for mu in MUS for s in SIGMAS
-            for learner in ("plug-in", "emv") for seed in args.seeds]  # fmt: skip
+    jobs = [(mu, s, learner, seed) for mu, s in markets for learner in LEARNERS for seed in seeds]
     with ProcessPoolExecutor(args.workers) as ex:
         rows = list(ex.map(run, jobs))
-    res = {"seeds": args.seeds, "rows": rows, "machine": machine(),
-           "seconds": time.perf_counter() - t0}  # fmt: skip
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "emv_grid.json").write_text(json.dumps(res, indent=1, default=str))
-    (RESULTS / "emv_grid.md").write_text(markdown(res))
-    print(markdown(res))
+    res = {"split": args.split, "seeds": list(seeds), "markets": [list(m) for m in markets],
+           "rows": rows, "machine": machine(), "seconds": time.perf_counter() - t0}  # fmt: skip
+    save(RESULTS / f"emv_grid_{args.split}", res, markdown(res))
 
 
 if __name__ == "__main__":

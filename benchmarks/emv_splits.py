@@ -13,6 +13,8 @@ Every market: x0 = 1, z = 1.4, T = 1, dt = 1/252, 20 000 training episodes.
 
 from __future__ import annotations
 
+import argparse
+
 R, LAM, X0, Z, T, DT, EPISODES = 0.02, 2.0, 1.0, 1.4, 1.0, 1 / 252, 20_000
 
 #: The stationary (GBM) markets, (mu, sigma), and the seeds.
@@ -34,3 +36,18 @@ DEV_REGIME_MARKETS = (
     (((0.2, 0.15), (-0.05, 0.25)), 3.0, 0.0),
     (((0.25, 0.25), (0.15, 0.25)), 0.0, 0.0015),
 )
+
+
+def arguments(description: str) -> argparse.Namespace:
+    """``--split dev|test`` and ``--workers``, the options of every mean-variance benchmark."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--split", choices=("dev", "test"), default="test")
+    ap.add_argument("--workers", type=int, default=2)
+    return ap.parse_args()
+
+
+def pick(split: str, regime: bool) -> tuple[tuple, tuple]:
+    """(markets, seeds) of a split, GBM or regime markets."""
+    if split == "test":
+        return (TEST_REGIME_MARKETS if regime else TEST_MARKETS), TEST_SEEDS
+    return (DEV_REGIME_MARKETS if regime else DEV_MARKETS), DEV_SEEDS

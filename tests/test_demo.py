@@ -101,7 +101,8 @@ def test_numbers_agree_with_independent_routes(report):
     assert mv["euler_terminal_second"] - mv["euler_terminal_mean"] ** 2 == pytest.approx(
         mv["terminal_variance"], rel=0.02
     )  # the Euler scheme at dt = 1/252 against the closed form
-    assert mv["plug_in_sharpe"] > 0.9 * mv["omniscient_sharpe"]
+    assert mv["learned_exact_sharpe"] > 0.9 * mv["omniscient_exact_sharpe"]
+    assert abs(mv["learned_mean"] - mv["learned_exact_mean"]) < 4 * mv["learned_mean_se"]
 
 
 def test_without_matplotlib_the_demo_writes_tables(tmp_path, monkeypatch, capsys):

@@ -159,7 +159,7 @@ def test_problem_refuses_a_zero_sharpe_ratio():
 
 
 def test_emv_algorithm_is_reproducible_to_the_bit_and_learns_a_negative_gain():
-    from exploratory.applications.emv_learn import emv_algorithm
+    from exploratory.applications.emv_wang_zhou import emv_algorithm
 
     p = EMVProblem(mu=0.3, sigma=0.2, r=0.02)
     m = Market(0.3, 0.2, 0.02)

@@ -1034,7 +1034,7 @@ def _demo_parser(sub: Any) -> None:
 
 
 #: The mean-variance learners ``exploratory emv --algorithm`` runs.
-EMV_ALGORITHMS = ("plug-in", "emv")
+EMV_ALGORITHMS = ("martingale", "plug-in", "emv")
 
 
 def cmd_emv(args: argparse.Namespace) -> int:
@@ -1061,6 +1061,7 @@ def cmd_emv(args: argparse.Namespace) -> int:
         "closed_form": {k: sol.to_dict()[k] for k in ("w", "terminal_mean", "terminal_variance")},
         "learned": {"w": learned.w, "gain": learned.gain, **res["learned"]},
         "omniscient": res["omniscient"],
+        "exact": res["exact"],
         "algorithm": args.algorithm,
         "episodes": args.episodes,
         "test_episodes": res["test_episodes"],
@@ -1080,18 +1081,34 @@ def cmd_emv(args: argparse.Namespace) -> int:
          f"Var = {le['terminal_variance']:.4g}, Sharpe = {le['sharpe']:.4g}"),
         ("omniscient", f"E[x_T] = {om['terminal_mean']:.6g}, Var = {om['terminal_variance']:.4g}, "
          f"Sharpe = {om['sharpe']:.4g}  (same test paths)"),
+        ("exact, learned", _moments_line(out["exact"]["learned"])),
+        ("exact, omniscient", _moments_line(out["exact"]["omniscient"])),
         ("run", f"{args.episodes} training episodes, {res['test_episodes']} test episodes, "
          f"{out['seconds']:.2f} s"),
     ]))  # fmt: skip
     return 0
 
 
+def _moments_line(m: dict[str, float]) -> str:
+    return (
+        f"E[x_T] = {m['terminal_mean']:.6g}, Var = {m['terminal_variance']:.4g}, "
+        f"Sharpe = {m['sharpe']:.4g}  (exact, on the grid of dt)"
+    )
+
+
 def _emv_learner(p, market, args: argparse.Namespace, rng) -> tuple[Any, str]:
     """(the learned LinearPortfolio or None, why not)."""
-    from .applications.emv_learn import emv_algorithm, plug_in
+    from .applications.emv_learn import plug_in
+    from .applications.emv_martingale import martingale_learner
+    from .applications.emv_wang_zhou import emv_algorithm
 
+    kw = {"episodes": args.episodes, "dt": args.dt, "seed": rng}
+    if args.algorithm == "martingale":
+        return martingale_learner(p, market, half_life=args.half_life, **kw).policy, ""
     if args.algorithm == "plug-in":
-        return plug_in(p, market, episodes=args.episodes, dt=args.dt, seed=rng), ""
+        return plug_in(p, market, half_life=args.half_life, **kw), ""
+    if args.half_life is not None:
+        raise UsageError("--half-life: the EMV algorithm has no recency weighting; drop it")
     run = emv_algorithm(p, market, episodes=args.episodes, dt=args.dt, seed=rng)
     if run.policy is None:
         return None, (
@@ -1122,9 +1139,17 @@ def _emv_parser(sub: Any) -> None:
     ep.add_argument(
         "--algorithm",
         choices=EMV_ALGORITHMS,
-        default="plug-in",
-        help="plug-in (estimate mu, sigma; the classical optimum) or emv (Wang and Zhou's EMV "
-        "algorithm, docs/emv.md)",
+        default="martingale",
+        help="martingale (the library's q-learner with the Gaussian structure), plug-in "
+        "(estimate mu, sigma; the classical optimum) or emv (Wang and Zhou's EMV algorithm); "
+        "docs/emv.md",
+    )
+    ep.add_argument(
+        "--half-life",
+        type=_positive,
+        default=None,
+        help="weight training episode e by 2^(-(E - 1 - e)/half-life) (martingale, plug-in; "
+        "for a drifting market); default: all episodes alike",
     )
     ep.add_argument("--json", action="store_true", help="print one JSON object")
     ep.set_defaults(func=cmd_emv)

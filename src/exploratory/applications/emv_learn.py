@@ -4,9 +4,17 @@
   episodes' discounted returns (their log-returns are i.i.d. normal with mean
   (mu - r - sigma^2/2) dt and variance sigma^2 dt in a GBM market), then play the classical
   optimum of the estimated market, u = -(sharpe_hat / sigma_hat)(x - w_hat).
+* :func:`terminal_moments`: the exact E[x_T] and Var(x_T) of a linear feedback u = gain (x - w)
+  traded at every step of the grid in a GBM market. With Y = x - w, Y_{k+1} = Y_k (1 + gain R_k)
+  and the returns R_k are i.i.d. and independent of Y_k, so E[Y_T] = Y_0 f1^K and
+  E[Y_T^2] = Y_0^2 f2^K, f1 = 1 + gain E[R], f2 = 1 + 2 gain E[R] + gain^2 E[R^2]: no Monte Carlo
+  error, so the mean constraint is judged on the exact mean. In a two-regime market without
+  drift between episodes (:func:`regime_terminal_moments`) the same recursion runs on
+  E[Y_k^j 1{regime k = i}], through the regime's transition matrix.
 * :func:`out_of_sample`: run a policy *by its mean* on fresh market paths (a test seed) and
   report the terminal mean, variance and Sharpe ratio (E[x_T] - x0) / sd(x_T), beside the
-  omniscient classical optimum run on the same paths. In a :class:`~.market.RegimeMarket` the
+  omniscient classical optimum run on the same paths, and, in a GBM market, the exact values
+  of both (:func:`terminal_moments`). In a :class:`~.market.RegimeMarket` the
   omniscient investor plays, at each step, the classical feedback gain of the market in force
   (its current mu and sigma), with the multiplier of the market in force at the start: a
   reference, not the optimum of the switching market.
@@ -17,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -27,7 +35,15 @@ from ..policy import SeedLike, as_generator
 from .emv import EMVProblem, multiplier
 from .market import Market, MarketPaths, RegimeMarket, wealth
 
-__all__ = ["LinearPortfolio", "OutOfSample", "EMVRun", "plug_in", "out_of_sample", "emv_algorithm"]
+__all__ = [
+    "LinearPortfolio",
+    "OutOfSample",
+    "plug_in",
+    "out_of_sample",
+    "terminal_moments",
+    "regime_terminal_moments",
+    "episode_weights",
+]
 
 _REF = "mean-variance learning (docs/emv.md)"
 
@@ -66,13 +82,19 @@ def plug_in(
     episodes: int = 20_000,
     dt: float = 1 / 252,
     seed: SeedLike = None,
+    half_life: float | None = None,
 ) -> LinearPortfolio:
-    """The plug-in baseline (module docstring), from ``episodes`` training episodes."""
+    """The plug-in baseline (module docstring), from ``episodes`` training episodes.
+
+    With ``half_life`` (in episodes) the estimates weight episode e by 2^{-(E - 1 - e) /
+    half_life}, E the number of episodes: the practitioner's answer to a drifting market."""
     steps = _steps(problem, dt)
     paths = market.paths(episodes, steps, dt, seed=seed)
-    logret = np.log1p(paths.returns).ravel()
-    var = float(np.var(logret)) / dt
-    excess = float(np.mean(logret)) / dt + 0.5 * var
+    logret = np.log1p(paths.returns)
+    wt = episode_weights(episodes, half_life)[:, None] * np.ones_like(logret)
+    mean = float(np.average(logret, weights=wt))
+    var = float(np.average((logret - mean) ** 2, weights=wt)) / dt
+    excess = mean / dt + 0.5 * var
     est = EMVProblem(
         mu=problem.r + excess,
         sigma=math.sqrt(var),
@@ -83,6 +105,67 @@ def plug_in(
         lam=problem.lam,
     )
     return LinearPortfolio(-est.sharpe / est.sigma, multiplier(est))
+
+
+def episode_weights(episodes: int, half_life: float | None) -> np.ndarray:
+    """1 for every episode, or 2^{-(E - 1 - e) / half_life} for episode e of E."""
+    if half_life is None:
+        return np.ones(episodes)
+    if not (np.isfinite(half_life) and half_life > 0):
+        raise ParameterError("half_life", f"must be finite and > 0, got {half_life!r}", _REF)
+    return np.exp2(-(episodes - 1 - np.arange(episodes)) / half_life)
+
+
+def terminal_moments(
+    problem: EMVProblem, market: Market, gain: float, w: float, dt: float = 1 / 252
+) -> tuple[float, float]:
+    """The exact (E[x_T], Var(x_T)) of u = gain (x - w) in the GBM ``market`` on the grid of
+    step ``dt`` (module docstring)."""
+    K = _steps(problem, dt)
+    m1, _ = market.step_moments(dt)
+    e = (market.mu - market.r) * dt
+    var_r = math.exp(2 * e) * math.expm1(market.sigma**2 * dt)  # Var(R), without cancellation
+    f1 = 1.0 + gain * m1
+    y0 = problem.x0 - w
+    mean_y = y0 * f1**K
+    if f1 == 0.0:
+        return w, y0**2 * (gain**2 * var_r) ** K
+    # Var(Y_T) = Y_0^2 (f2^K - f1^{2K}), f2 - f1^2 = gain^2 Var(R) >= 0
+    growth = K * math.log1p(gain**2 * var_r / f1**2)
+    return w + mean_y, y0**2 * f1 ** (2 * K) * math.expm1(growth)
+
+
+def regime_terminal_moments(
+    problem: EMVProblem,
+    market: RegimeMarket,
+    gains: tuple[float, float],
+    ws: tuple[float, float],
+    dt: float = 1 / 252,
+) -> tuple[float, float]:
+    """The exact (E[x_T], Var(x_T)) in a two-regime ``market`` without drift (module
+    docstring) of the feedback u = gains[i] (x - w), i the regime in force, w = ws[j] for the
+    episodes that start in regime j (each with probability 1/2)."""
+    if market.drift:
+        raise ParameterError("market", "must not drift between episodes (use frozen())", _REF)
+    K = _steps(problem, dt)
+    m1, m2 = market.step_moments(dt)
+    P = market.transition(dt)
+    g = np.asarray(gains, float)
+    f1, f2 = 1 + g * m1, 1 + 2 * g * m1 + g * g * m2
+    mean = second = 0.0
+    for j, w in enumerate(ws):
+        a, b = np.zeros(2), np.zeros(2)  # E[Y_k 1{i}], E[Y_k^2 1{i}] for the start j
+        a[j], b[j] = problem.x0 - w, (problem.x0 - w) ** 2
+        for _ in range(K):
+            a, b = (a * f1) @ P, (b * f2) @ P
+        ey, ey2 = float(a.sum()), float(b.sum())
+        mean += 0.5 * (w + ey)
+        second += 0.5 * (w * w + 2 * w * ey + ey2)
+    return mean, max(second - mean * mean, 0.0)
+
+
+def _sharpe(mean: float, var: float, x0: float) -> float:
+    return (mean - x0) / math.sqrt(var) if var > 0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -98,9 +181,12 @@ class OutOfSample:
     omniscient_sharpe: float
     episodes: int
     seconds: float
+    exact: dict[str, dict[str, float]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        """``learned`` and ``omniscient`` (Monte Carlo on the test paths), ``exact`` (in a GBM
+        market: :func:`terminal_moments` of both) and ``test_episodes``."""
+        out = {
             "learned": {
                 "terminal_mean": self.terminal_mean,
                 "terminal_mean_se": self.mean_se,
@@ -114,11 +200,47 @@ class OutOfSample:
             },
             "test_episodes": self.episodes,
         }
+        if self.exact is not None:
+            out["exact"] = self.exact
+        return out
 
 
 def _stats(xT: np.ndarray, x0: float) -> tuple[float, float, float, float]:
     m, v = float(np.mean(xT)), float(np.var(xT, ddof=1))
-    return m, v, (m - x0) / math.sqrt(v) if v > 0 else math.inf, math.sqrt(v / len(xT))
+    return m, v, _sharpe(m, v, x0), math.sqrt(v / len(xT))
+
+
+def _exact(problem: EMVProblem, market, control, dt: float) -> dict | None:
+    """Exact moments of a linear ``control`` and of the omniscient optimum in a GBM market,
+    or in a regime market without drift; None elsewhere."""
+    if not isinstance(control, LinearPortfolio):
+        return None
+    if isinstance(market, Market):
+        cases = {
+            "learned": (control.gain, control.w),
+            "omniscient": (-problem.sharpe / problem.sigma, multiplier(problem)),
+        }
+
+        def moments(g, w):
+            return terminal_moments(problem, market, g, w, dt)
+    elif isinstance(market, RegimeMarket) and not market.drift:
+        regimes = [replace(problem, mu=mu, sigma=sig) for mu, sig in market.regimes]
+        cases = {
+            "learned": ((control.gain,) * 2, (control.w,) * 2),
+            "omniscient": (tuple(-q.sharpe / q.sigma for q in regimes),
+                           tuple(multiplier(q) for q in regimes)),
+        }  # fmt: skip
+
+        def moments(g, w):
+            return regime_terminal_moments(problem, market, g, w, dt)
+    else:
+        return None
+    out = {}
+    for name, (g, w) in cases.items():
+        m, v = moments(g, w)
+        sharpe = _sharpe(m, v, problem.x0)
+        out[name] = {"terminal_mean": m, "terminal_variance": v, "sharpe": sharpe}
+    return out
 
 
 def out_of_sample(
@@ -138,7 +260,8 @@ def out_of_sample(
     xo = wealth(paths, problem.x0, _omniscient_stationary(problem, paths))[:, -1]
     m, v, s, se = _stats(xT, problem.x0)
     mo, vo, so, _ = _stats(xo, problem.x0)
-    return OutOfSample(m, v, s, se, mo, vo, so, episodes, time.perf_counter() - t0)
+    exact = _exact(problem, market, control, dt)
+    return OutOfSample(m, v, s, se, mo, vo, so, episodes, time.perf_counter() - t0, exact)
 
 
 def _omniscient_stationary(problem: EMVProblem, paths: MarketPaths):
@@ -153,108 +276,3 @@ def _omniscient_stationary(problem: EMVProblem, paths: MarketPaths):
         return -(sharpe / paths.sigma[:, k]) * (x - w)
 
     return control
-
-
-@dataclass(frozen=True)
-class EMVRun:
-    """What the EMV algorithm returns.
-
-    Attributes:
-        policy: the learned mean, u = gain (x - w) (None if the run diverged).
-        theta, phi, w: the final parameters (module docstring of :func:`emv_algorithm`).
-        diverged: the episode at which a parameter left the domain of the parametrisation
-            (phi2 < 0: the mean gain sqrt(2 phi2 / (lam pi)) e^{phi1 - 1/2} is undefined) or
-            became non-finite; None if it did not.
-        last_terminal_mean: the mean terminal wealth of the last N training episodes
-            (in sample, with exploration), the statistic the paper's Table 1 reports.
-    """
-
-    policy: LinearPortfolio | None
-    theta: tuple[float, float, float, float]
-    phi: tuple[float, float]
-    w: float
-    diverged: int | None
-    last_terminal_mean: float
-
-
-def _in_domain(th1: float, th2: float, ph1: float, ph2: float, w: float) -> bool:
-    """phi2 >= 0 (the gain's square root), |phi1| small enough for e^{phi1}, all finite."""
-    finite = all(map(math.isfinite, (th1, th2, ph1, ph2, w)))
-    return finite and ph2 >= 0 and abs(ph1) < 300 and ph2 < 300
-
-
-def emv_algorithm(
-    problem: EMVProblem,
-    market: Market | RegimeMarket,
-    *,
-    episodes: int = 20_000,
-    dt: float = 1 / 252,
-    seed: SeedLike = None,
-    alpha: float = 0.05,
-    eta_theta: float = 0.0005,
-    eta_phi: float = 0.0005,
-    n_average: int = 10,
-) -> EMVRun:
-    """The EMV algorithm of Wang & Zhou (2020, §5, Algorithm 1) as we read it; the stored copy
-    of the paper could not be read here, so every formula below is stated for checking.
-
-    * value V^theta(t, x) = (x - w)^2 e^{-theta3 (T - t)} + theta2 t^2 + theta1 t + theta0;
-    * policy pi^phi = N(-sqrt(2 phi2 / (lam pi)) e^{phi1 - 1/2} (x - w),
-      e^{2 phi2 (T - t) + 2 phi1 - 1} / (2 pi)), whose entropy is phi1 + phi2 (T - t) (the
-      optimum has phi2 = sharpe^2 / 2, e^{2 phi1 - 1} = pi lam / sigma^2);
-    * each episode samples actions from pi^phi, then takes one gradient step on
-      C = 1/2 sum_i (Vdot_i - lam (phi1 + phi2 (T - t_i)))^2 dt, Vdot_i the finite difference of
-      V^theta along the episode: theta1, theta2 by eta_theta, phi1, phi2 by eta_phi, then
-      theta0 = -theta2 T^2 - theta1 T - (w - z)^2 and theta3 = 2 phi2;
-    * every ``n_average`` episodes, w <- w - alpha (mean of their terminal wealths - z).
-
-    Starts from theta = phi = 0 and w = z. The mean gain is negative by construction, so a
-    market with mu < r (whose optimal gain is positive) is out of its reach.
-    """
-    steps = _steps(problem, dt)
-    p, T, lam = problem, problem.T, problem.lam
-    rng = as_generator(seed)
-    paths = market.paths(episodes, steps, dt, seed=rng)
-    t = np.arange(steps + 1) * dt
-    th1 = th2 = ph1 = ph2 = 0.0
-    w, recent, diverged, last = p.z, [], None, math.nan
-    for e in range(episodes):
-        if not _in_domain(th1, th2, ph1, ph2, w):
-            diverged = e
-            break
-        gain = -math.sqrt(2 * ph2 / (lam * math.pi)) * math.exp(ph1 - 0.5)
-        sd = np.sqrt(np.exp(2 * ph2 * (T - t[:-1]) + 2 * ph1 - 1) / (2 * math.pi))
-        x = np.empty(steps + 1)
-        x[0] = p.x0
-        noise = rng.standard_normal(steps) * sd
-        with np.errstate(over="ignore", invalid="ignore"):
-            for k in range(steps):
-                x[k + 1] = x[k] + (gain * (x[k] - w) + noise[k]) * paths.returns[e, k]
-        if not np.all(np.isfinite(x)):
-            diverged = e
-            break
-        th3 = 2 * ph2
-        V = (x - w) ** 2 * np.exp(-th3 * (T - t)) + th2 * t**2 + th1 * t
-        err = (np.diff(V) / dt - lam * (ph1 + ph2 * (T - t[:-1]))) * dt
-        dVdph2 = -2 * (T - t) * (x - w) ** 2 * np.exp(-th3 * (T - t))
-        th1 -= eta_theta * float(np.sum(err))
-        th2 -= eta_theta * float(np.sum(err * np.diff(t**2) / dt))
-        ph1 -= eta_phi * float(np.sum(err * -lam))
-        ph2 -= eta_phi * float(np.sum(err * (np.diff(dVdph2) / dt - lam * (T - t[:-1]))))
-        recent.append(x[-1])
-        if len(recent) == n_average:
-            w -= alpha * (float(np.mean(recent)) - p.z)
-            last, recent = float(np.mean(recent)), []
-    if diverged is None and not _in_domain(th1, th2, ph1, ph2, w):
-        diverged = episodes - 1
-    theta0 = -th2 * T**2 - th1 * T - (w - p.z) ** 2
-    gain = math.sqrt(2 * ph2 / (lam * math.pi)) * math.exp(ph1 - 0.5) if diverged is None else 0
-    policy = None if diverged is not None else LinearPortfolio(-gain, w)
-    return EMVRun(
-        policy,
-        (theta0, th1, th2, 2 * ph2),
-        (ph1, ph2),
-        w,
-        diverged,
-        last,
-    )

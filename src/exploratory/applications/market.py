@@ -29,13 +29,15 @@ _REF = "the market simulator (docs/emv.md)"
 
 @dataclass(frozen=True)
 class MarketPaths:
-    """Discounted returns (episodes, steps) and the (mu, sigma) in force at each step."""
+    """Discounted returns (episodes, steps), the (mu, sigma) in force at each step, and each
+    episode's drift of mu (zero in a GBM market)."""
 
     returns: np.ndarray
     mu: np.ndarray
     sigma: np.ndarray
     r: float
     dt: float
+    shift: np.ndarray | None = None
 
 
 def _check_grid(episodes: int, steps: int, dt: float) -> None:
@@ -75,6 +77,14 @@ class Market:
         sig = np.full((episodes, steps), self.sigma)
         return MarketPaths(_returns(mu, sig, self.r, dt, z), mu, sig, self.r, dt)
 
+    def step_moments(self, dt: float) -> tuple[float, float]:
+        """The exact first two moments of one step's discounted return R (module docstring):
+        E[R] = e^{(mu - r) dt} - 1 and
+        E[R^2] = e^{(2(mu - r) + sigma^2) dt} - 2 e^{(mu - r) dt} + 1."""
+        _check_grid(1, 1, dt)
+        e = (self.mu - self.r) * dt
+        return float(np.expm1(e)), float(np.expm1(2 * e + self.sigma**2 * dt) - 2 * np.expm1(e))
+
 
 @dataclass(frozen=True)
 class RegimeMarket:
@@ -108,21 +118,41 @@ class RegimeMarket:
                 raise ParameterError(k, f"must be finite and >= 0, got {v!r}", _REF)
         object.__setattr__(self, "_arr", arr)
 
+    def step_moments(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Each regime's E[R] and E[R^2] over a step (:meth:`Market.step_moments`), before any
+        drift between episodes."""
+        moments = [Market(mu, sig, self.r).step_moments(dt) for mu, sig in self.regimes]
+        return np.array([m[0] for m in moments]), np.array([m[1] for m in moments])
+
+    def transition(self, dt: float) -> np.ndarray:
+        """The regime's one-step transition matrix: switch with probability 1 - e^{-rate dt}."""
+        p = -np.expm1(-self.switch_rate * dt)
+        return np.array([[1 - p, p], [p, 1 - p]])
+
+    def frozen(self, shift: float) -> RegimeMarket:
+        """The market as it stands when both drifts have moved by ``shift``, without further
+        drift: the market in which to test a policy learned on episodes that ended there."""
+        (m1, s1), (m2, s2) = self.regimes
+        return RegimeMarket(((m1 + shift, s1), (m2 + shift, s2)), self.r, self.switch_rate, 0.0)
+
     def paths(self, episodes: int, steps: int, dt: float, seed: SeedLike = None) -> MarketPaths:
-        """``episodes`` consecutive episodes (the drifts move from one to the next)."""
+        """``episodes`` consecutive episodes (the drifts move from one to the next; the first
+        episode has moved by one step already)."""
         _check_grid(episodes, steps, dt)
         rng = as_generator(seed)
-        p_switch = -np.expm1(-self.switch_rate * dt)
+        p_switch = self.transition(dt)[0, 1]
         state = np.empty((episodes, steps), dtype=int)
         state[:, 0] = rng.integers(0, 2, size=episodes)
         flips = rng.uniform(size=(episodes, steps)) < p_switch
         for k in range(1, steps):
             state[:, k] = np.where(flips[:, k], 1 - state[:, k - 1], state[:, k - 1])
-        shift = np.cumsum(rng.normal(0.0, self.drift, size=episodes)) if self.drift else 0.0
-        mu = self._arr[state, 0] + np.reshape(shift, (-1, 1))
+        shift = np.zeros(episodes)
+        if self.drift:
+            shift = np.cumsum(rng.normal(0.0, self.drift, size=episodes))
+        mu = self._arr[state, 0] + shift[:, None]
         sig = self._arr[state, 1]
         z = rng.standard_normal((episodes, steps))
-        return MarketPaths(_returns(mu, sig, self.r, dt, z), mu, sig, self.r, dt)
+        return MarketPaths(_returns(mu, sig, self.r, dt, z), mu, sig, self.r, dt, shift)
 
 
 def wealth(

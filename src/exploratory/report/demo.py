@@ -755,6 +755,7 @@ def ergodic(p: LQProblem, out: Path, quick: bool) -> Section:
 def mean_variance(p: LQProblem, out: Path, quick: bool) -> Section:
     from ..applications.emv import EMVProblem, solve_emv
     from ..applications.emv_learn import out_of_sample, plug_in
+    from ..applications.emv_martingale import martingale_learner
     from ..applications.market import Market, wealth
     from ..simulate import mc_value
 
@@ -765,8 +766,11 @@ def mean_variance(p: LQProblem, out: Path, quick: bool) -> Section:
     mc = mc_value(lq, pol, q.x0, paths=40_000, dt=1 / 252, seed=9, antithetic=False)
     e_mean, e_second = discrete_moments(lq, pol, q.x0, dt=1 / 252, steps=252)
     market = Market(mu, sigma, r)
-    learned = plug_in(q, market, episodes=2000 if quick else 20_000, seed=1)
+    episodes = 2000 if quick else 20_000
+    learned = martingale_learner(q, market, episodes=episodes, seed=1).policy
+    baseline = plug_in(q, market, episodes=episodes, seed=1)
     oos = out_of_sample(q, market, learned, episodes=10_000, seed=2)
+    oos_plug = out_of_sample(q, market, baseline, episodes=10_000, seed=2)
     paths = market.paths(4000, 252, 1 / 252, seed=3)
     x_learn = wealth(paths, q.x0, learned)[:, -1]
     t = np.linspace(0, q.T, 200)
@@ -778,7 +782,7 @@ def mean_variance(p: LQProblem, out: Path, quick: bool) -> Section:
         axes[0].set_title("exploration decays in time")
         axes[1].hist(x_learn, bins=60, density=True, color="C1", alpha=0.7)
         axes[1].axvline(q.z, color="k", ls=":")
-        axes[1].set_xlabel("terminal wealth x_T (plug-in, by its mean)")
+        axes[1].set_xlabel("terminal wealth x_T (martingale learner, by its mean)")
         axes[1].set_ylabel("density")
 
     var_mc = mc.terminal_second - mc.terminal_mean**2
@@ -790,9 +794,10 @@ def mean_variance(p: LQProblem, out: Path, quick: bool) -> Section:
         "λ/(2σ²)e^{ϱ²(T−t)}) in closed form, its terminal variance (the frontier's plus λT/2) "
         "checked by Monte Carlo of the exploratory SDE at dt = 1/252 against the Euler "
         "scheme's exact moments (which differ from the continuous ones by O(dt)); and the "
-        "plug-in baseline's "
-        "policy (μ and σ estimated from the training episodes) run by its mean out of sample, "
-        "beside the omniscient classical optimum on the same paths.",
+        f"martingale learner's policy ({episodes} training episodes; it sees only its wealth and "
+        "positions) and the plug-in baseline's (μ and σ estimated from the same episodes) run "
+        "by their mean: E[x_T], Var(x_T) and the Sharpe ratio exactly on the daily grid, and "
+        "by Monte Carlo on 10 000 test episodes, beside the omniscient classical optimum.",
         {
             "w": sol.w,
             "terminal_variance": sol.terminal_variance,
@@ -803,10 +808,14 @@ def mean_variance(p: LQProblem, out: Path, quick: bool) -> Section:
             "mc_terminal_second_se": mc.terminal_second_se,
             "euler_terminal_mean": e_mean,
             "euler_terminal_second": e_second,
-            "plug_in_mean": oos.terminal_mean,
-            "plug_in_mean_se": oos.mean_se,
-            "plug_in_sharpe": oos.sharpe,
-            "omniscient_sharpe": oos.omniscient_sharpe,
+            "learned_mean": oos.terminal_mean,
+            "learned_mean_se": oos.mean_se,
+            "learned_exact_mean": oos.exact["learned"]["terminal_mean"],
+            "learned_exact_sharpe": oos.exact["learned"]["sharpe"],
+            "plug_in_exact_mean": oos_plug.exact["learned"]["terminal_mean"],
+            "plug_in_exact_sharpe": oos_plug.exact["learned"]["sharpe"],
+            "omniscient_exact_mean": oos.exact["omniscient"]["terminal_mean"],
+            "omniscient_exact_sharpe": oos.exact["omniscient"]["sharpe"],
         },
         _fig(out, "mean_variance", draw, size=(9.6, 3.6), ncols=2),
     )
