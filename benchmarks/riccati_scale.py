@@ -6,7 +6,9 @@ Writes benchmarks/results/riccati_scale.{json,md} (and riccati_scale.png with ma
 * CAREX: the real cases of SciPy's ``TestSolveContinuousAre.cases`` (the benchmark collection
   of Benner, Laub and Mehrmann), posed with C = D = 0, R = 0 and rho = 1e-10; the classical
   K2 must be -X of ``scipy.linalg.solve_continuous_are``. Relative error, both residuals
-  (``relative_residual``), both times.
+  (``relative_residual``, both in the balanced coordinates of ``riccati.balancing``: of a
+  badly scaled case the residual in the given coordinates is round-off in forming A'K2), both
+  times.
 * Scale: random problems with m = 10 and d = 3 (open loop unstable at rate 0.5, noise scaled
   by 1/sqrt(n d) so that a stabilising gain exists), and the same without noise against SciPy.
   The log-log slope of time against n is fitted over the sizes measured.
@@ -27,10 +29,14 @@ import scipy
 import scipy.linalg as sla
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
-from test_riccati_scale import _random, _real_cases  # noqa: E402  (the tests' own problems)
+from test_riccati_scale import (  # noqa: E402  (the tests' own problems and measure)
+    _balanced_residual,
+    _random,
+    _real_cases,
+)
 
 from exploratory import LinearGaussianPolicy, LQProblem, NotSolvableError, evaluate_policy  # noqa: E402
-from exploratory.riccati import relative_residual, solve_stochastic_are  # noqa: E402
+from exploratory.riccati import solve_stochastic_are  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 RHO = 1e-10
@@ -50,14 +56,14 @@ def carex() -> list[dict]:
         row = {"case": i, "n": n, "m": m, "scipy_known_failure": known}
         try:
             X, row["scipy_s"] = _timed(sla.solve_continuous_are, a, b, q, r)
-            row["scipy_residual"] = relative_residual(-X, a, b, C, D, q, R, r, RHO)
+            row["scipy_residual"] = _balanced_residual(-X, a, b, C, D, q, R, r)
             K = -np.linalg.solve(r, b.T @ X)
             row["scipy_abscissa"] = float(np.max(np.linalg.eigvals(a + b @ K).real))
         except (np.linalg.LinAlgError, ValueError) as e:
             X, row["scipy_error"] = None, str(e)[:80]
         try:
             sol, row["ours_s"] = _timed(solve_stochastic_are, a, b, C, D, q, R, r, RHO)
-            row["ours_residual"] = sol.residual
+            row["ours_residual"] = _balanced_residual(sol.K2, a, b, C, D, q, R, r)
             if X is not None:
                 row["error"] = float(np.max(np.abs(-sol.K2 - X)) / max(1.0, np.max(np.abs(X))))
         except NotSolvableError as e:

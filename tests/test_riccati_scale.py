@@ -10,6 +10,7 @@ import scipy.linalg as sla
 
 from exploratory import NotSolvableError
 from exploratory.riccati import (
+    balancing,
     generalised_lyapunov,
     ms_growth_rate,
     relative_residual,
@@ -74,15 +75,23 @@ def _scipy(a, b, q, r):
     return X, float(np.max(np.linalg.eigvals(a + b @ K).real))
 
 
+def _balanced_residual(K2, a, b, C, D, q, R, r) -> float:
+    """The relative residual of K2 in the coordinates x = diag(s) y that balance a."""
+    s = balancing(a, C)
+    T = np.diag(s)
+    Ti = np.diag(1 / s)
+    return relative_residual(T @ K2 @ T, Ti @ a @ T, Ti @ b, C, D, T @ q @ T, R, r, RHO)
+
+
 @pytest.mark.parametrize("case", _real_cases(), ids=lambda c: f"carex-case-{c[0]}")
 def test_carex_against_scipy(case):
     """Every real case whose stabilising solution has a closed-loop margin (spectral abscissa
     below -1e-10; case 10 has -3.8e-8) is matched to 1e-6 relative; where SciPy's own residual
-    is poor, ours is smaller. Case 13, at the stability boundary (-5e-13: no strictly
-    stabilising solution to the precision of the data), is skipped, and says so."""
+    is poor, ours is smaller, both measured in the same coordinates (the balanced ones: of case
+    19, |A| ~ 6e11, the residual in the given ones is round-off in A'K2 for either). Case 13,
+    at the stability boundary (-5e-13: no strictly stabilising solution to the precision of the
+    data), is skipped, and says so."""
     i, a, b, q, r, known = case
-    if a.shape[0] > 200:  # case 19 (n = 421), refused in 5 s: benchmarks/riccati_scale.py
-        pytest.skip(f"case {i}: n = {a.shape[0]}, measured in benchmarks/riccati_scale.py")
     X, abscissa = _scipy(a, b, q, r)
     if X is None:
         pytest.skip(f"case {i}: SciPy finds no solution")
@@ -95,9 +104,10 @@ def test_carex_against_scipy(case):
         if known:  # SciPy's own test marks it: "Bad Residual Accuracy"
             pytest.xfail(f"case {i} (n = {a.shape[0]}): refused; SciPy's answer fails too")
         raise
-    theirs = relative_residual(-X, a, b, C, D, q, R, r, RHO)
+    theirs = _balanced_residual(-X, a, b, C, D, q, R, r)
     if theirs > 1e-8:  # SciPy's answer is poor: compare residuals instead
-        assert sol.residual < theirs
+        assert _balanced_residual(sol.K2, a, b, C, D, q, R, r) < theirs
+        assert sol.closed_loop_rate < 0
     else:
         assert np.max(np.abs(-sol.K2 - X)) <= 1e-6 * max(1.0, np.max(np.abs(X)))
 

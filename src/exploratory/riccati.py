@@ -37,7 +37,7 @@ otherwise :class:`~exploratory.errors.NotSolvableError` says so.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -50,6 +50,7 @@ __all__ = [
     "ms_growth_rate",
     "riccati_residual",
     "solve_stochastic_are",
+    "balancing",
 ]
 
 _REF = "multi-dimensional Theorem 4 (docs/theory.md)"
@@ -289,8 +290,9 @@ def _stabilising(K, A, B, C, D, rho) -> bool:
 
 
 #: A Newton-Kleinman run that no longer lowers the residual is accepted below this level (the
-#: round-off floor of an ill-conditioned problem), and refused above it.
-FLOOR = 1e-9
+#: round-off floor of an ill-conditioned problem), and refused above it: sqrt(machine epsilon),
+#: half the digits (it was 1e-9 until CAREX case 19 stalled at 3e-9 to 6e-9 once balanced).
+FLOOR = float(np.sqrt(np.finfo(float).eps))
 
 
 def _kleinman(K, A, B, C, D, M, R, N, rho, tol, max_iter, history):
@@ -335,6 +337,12 @@ def solve_stochastic_are(
 ) -> RiccatiSolution:
     """Solve the discounted stochastic ARE for the stabilising K2 (see the module docstring).
 
+    The state is first rescaled by the diagonal similarity that balances |A| + sum_j |C_j|
+    (LAPACK's gebal, powers of two, so exact; ``balancing``), the equation solved in those
+    coordinates and the solution scaled back. ``residual`` and ``history`` are the relative
+    residuals in the balanced coordinates: of a badly scaled problem (CAREX case 19, |A| ~ 6e11)
+    the residual in the user's coordinates is round-off in forming A'K2 itself.
+
     Args:
         A, B, C, D, M, R, N: the coefficients, with C (d, n, n) and D (d, n, m).
         rho: the discount rate.
@@ -348,13 +356,37 @@ def solve_stochastic_are(
             ``initial_gain`` is not stabilising.
     """
     n, m = B.shape
-    history: list[float] = []
     if initial_gain is not None:
-        K0 = np.asarray(initial_gain, dtype=float)
-        if K0.shape != (m, n) or not np.all(np.isfinite(K0)):
+        initial_gain = np.asarray(initial_gain, dtype=float)
+        if initial_gain.shape != (m, n) or not np.all(np.isfinite(initial_gain)):
             raise ParameterError(
-                "initial_gain", f"must be a finite ({m}, {n}) matrix, got shape {K0.shape}", _REF
+                "initial_gain",
+                f"must be a finite ({m}, {n}) matrix, got shape {initial_gain.shape}",
+                _REF,
             )
+    sc = balancing(A, C)
+    Ab, Cb = A * sc[None, :] / sc[:, None], C * sc[None, None, :] / sc[None, :, None]
+    Bb, Db = B / sc[:, None], D / sc[None, :, None]
+    Mb, Rb = M * np.outer(sc, sc), R * sc[:, None]
+    K0 = None if initial_gain is None else initial_gain * sc[None, :]
+    sol = _solve(Ab, Bb, Cb, Db, Mb, Rb, N, rho, K0, tol, max_iter)
+    return replace(sol, K2=sol.K2 / np.outer(sc, sc), gain=sol.gain / sc[None, :])
+
+
+def balancing(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """The diagonal scaling s (powers of two) with diag(s)^-1 (|A| + sum_j |C_j|) diag(s)
+    balanced (``scipy.linalg.matrix_balance``, no permutation): x = diag(s) y."""
+    total = np.abs(A) + np.sum(np.abs(C), axis=0)
+    if not np.any(total - np.diag(np.diag(total))):
+        return np.ones(A.shape[0])  # diagonal: nothing to balance
+    _, (sc, _) = sla.matrix_balance(total, permute=False, separate=True)
+    return np.asarray(sc, dtype=float)
+
+
+def _solve(A, B, C, D, M, R, N, rho, K0, tol, max_iter) -> RiccatiSolution:
+    """The solver in the (balanced) coordinates it is given."""
+    history: list[float] = []
+    if K0 is not None:
         if not _stabilising(K0, A, B, C, D, rho):
             raise NotSolvableError(
                 "initial_gain", "is not mean-square stabilising at rate rho", _REF
