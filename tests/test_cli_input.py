@@ -164,11 +164,14 @@ def test_no_latex_labels_or_issue_numbers_in_messages():
 
 
 def test_runaway_paths_stop_on_ctrl_c_with_bounded_memory(tmp_path):
-    """--paths 1e12: memory stays O(block size x threads); SIGINT ends it with the paths done."""
+    """--paths 1e12: memory stays O(block size x threads); SIGINT ends it with the paths done.
+    The child restores Python's SIGINT handler first: a process started in the background of
+    a shell without job control inherits SIGINT ignored, and then no Ctrl-C reaches it."""
     cfg = tmp_path / "p.json"
     cfg.write_text(json.dumps(DEMO))
     code = (
-        "import resource, sys\n"
+        "import resource, signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "from exploratory.cli import main\n"
         "rc = main(['simulate', '--config', sys.argv[1], '--x0', '1', '--paths', '1e12',"
         " '--threads', '1', '--json'])\n"
