@@ -57,6 +57,15 @@ SPLIT = {
         "matrix": range(4000, 4020),
         "seeds": (400, 401, 402),
     },
+    # Added, and committed, after the confirm3 split's run, before any change to the HJB
+    # solver's accuracy: "hjb-dev" for developing it (--part hjb only), "confirm4" for its
+    # held-out check.
+    "hjb-dev": {"scalar": range(5000, 5400), "matrix": range(0), "seeds": ()},
+    "confirm4": {
+        "scalar": range(6000, 6100),
+        "matrix": range(6000, 6020),
+        "seeds": (600, 601, 602),
+    },
 }
 LEARNERS = {"q-learning": 1.0, "actor-critic": 0.7}  # the actor's step alpha
 #: Settings measured against the defaults on the train split (--ablation): environment and
