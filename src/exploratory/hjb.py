@@ -261,6 +261,22 @@ def _operator(K, h, rho, b, s2, shift: float, boundary: str):
     )
 
 
+def _refined_solve(A: sp.csc_matrix, rhs: np.ndarray, steps: int = 2) -> np.ndarray:
+    """A v = rhs by sparse LU and ``steps`` rounds of iterative refinement, each residual
+    rhs - A v formed in extended precision (``np.longdouble``, the 80-bit format on x86).
+    Without it the solve's round-off, of order eps cond(A) ~ eps h^-2 times |v|, is a noise
+    that v'' amplifies by h^-2 more, and the variance of the policy inherits it (errors of
+    1e-6 where the value is large at the ends of a wide grid). Where longdouble is plain
+    double (Windows, Apple silicon) the refinement gains little."""
+    lu = spla.splu(A)
+    v = lu.solve(rhs)
+    A_ext, rhs_ext = A.astype(np.longdouble), rhs.astype(np.longdouble)
+    for _ in range(steps):
+        r = (rhs_ext - A_ext @ v.astype(np.longdouble)).astype(float)
+        v = v + lu.solve(r)
+    return v
+
+
 def _hamiltonian(m, kind: str, u, x, v, h):
     """(mean, variance, b~, sigma~^2, r~ + lam H(pi), H) of the Gibbs policy of v at the nodes."""
     dv, d2v = _derivatives(v, h)
@@ -294,7 +310,7 @@ def _iterate(m, kind, u, x, boundary, tol, max_iter, progress=None):
         rhs = g + v / tau
         if boundary == "quadratic":
             rhs[0] = rhs[-1] = 0.0
-        v_new = spla.spsolve(_operator(K, h, m.rho, b, s2, 1.0 / tau, boundary), rhs)
+        v_new = _refined_solve(_operator(K, h, m.rho, b, s2, 1.0 / tau, boundary), rhs)
         try:
             res_new = _residual(m, kind, u, x, v_new, h, boundary)
         except NotSolvableError:  # no Gaussian maximiser at the new v: too long a step
