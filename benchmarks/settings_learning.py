@@ -39,6 +39,11 @@ from _machine import machine  # noqa: E402
 SPLIT = {
     "dev": {"finite": ("dev-1", "dev-2", "dev-3"), "ergodic": ("jia-zhou", "dev-1", "dev-2")},
     "test": {"finite": range(0, 30), "ergodic": range(0, 30), "seeds": (500, 501, 502)},
+    # Added, and committed, after the test split's run and before any change to the
+    # finite-horizon learner: "dev-random" (random problems to develop it on) and "confirm"
+    # (its held-out check).
+    "dev-random": {"finite": range(100, 120), "ergodic": range(0), "seeds": (10, 11)},
+    "confirm": {"finite": range(200, 230), "ergodic": range(200, 230), "seeds": (700, 701, 702)},
 }
 DEV_SEEDS = (0, 1, 2)
 BUDGETS = (20_000, 50_000)
