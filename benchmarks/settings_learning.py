@@ -45,6 +45,8 @@ SPLIT = {
     "dev-random": {"finite": range(100, 120), "ergodic": range(0), "seeds": (10, 11)},
     "confirm": {"finite": range(200, 230), "ergodic": range(200, 230), "seeds": (700, 701, 702)},
 }
+#: The commit that added a split after the file's own (the others were added with the file).
+ADDED_AT = {"dev-random": "d5ef740", "confirm": "d5ef740"}
 DEV_SEEDS = (0, 1, 2)
 BUDGETS = (20_000, 50_000)
 DT = 0.01
@@ -249,11 +251,14 @@ def main() -> None:
         rows = list(ex.map(run, todo, chunksize=2))
     res = {
         "split": args.split,
-        "split_commit": split_commit(),
+        "split_commit": ADDED_AT.get(args.split) or split_commit(),
         "machine": machine(),
         "seconds": time.perf_counter() - t0,
         "summary": {
-            f"{s}@{b}": summary(rows, s, b) for s in ("finite", "ergodic") for b in BUDGETS
+            f"{s}@{b}": summary(rows, s, b)
+            for s in ("finite", "ergodic")
+            if SPLIT[args.split][s]
+            for b in BUDGETS
         },
         "rows": rows,
     }

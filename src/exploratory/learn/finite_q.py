@@ -62,7 +62,7 @@ class FiniteQConfig:
         init_variance: the variance of the first policy, N(0, init_variance I).
         explore_variance: the behaviour policy's covariance is raised to at least this.
         max_kl: the trust region: the largest mean KL divergence between the behaviour
-            policies before and after a step, over the data's (t, x).
+            policies before and after a step, over the data's x at each step time.
         seed: seeds the environment and the action noise.
     """
 
@@ -308,8 +308,8 @@ def finite_horizon_q_learning(
 def _growing(store, pol: TimeVaryingPolicy, env, done: int) -> list[Event]:
     """A ``growing`` event if the fitted dynamics say the returned policy's closed loop grows
     in mean square at some step time (a fact about the policy, not a verdict on it: on the
-    benchmark's test split, where the optimum's closed loop grows, 19 % of the runs were within
-    1 % at 50k steps, against 44 % elsewhere)."""
+    benchmark's confirm split, where the optimum's closed loop grows, 26 % of the runs were
+    within 1 % at 50k steps, against 57 % elsewhere)."""
     fit = fit_dynamics(store.data, env.dt)
     times = np.linspace(0.0, env.horizon - env.dt, 11)  # the times a step starts at
     rates = [fit.growth(pol.at(t)) for t in times]
@@ -322,8 +322,8 @@ def _growing(store, pol: TimeVaryingPolicy, env, done: int) -> list[Event]:
             "growing",
             f"the state's second moments under the learned policy are estimated to grow at rate "
             f"{rates[worst]:.3g} > 0 at t = {times[worst]:.3g}; where the optimum's do, the "
-            "learner is least reliable (docs/learning.md: 19 % of such runs within 1 % of the "
-            "gap at 50k steps, 44 % of the others)",
+            "learner is least reliable (docs/learning.md: 26 % of such runs within 1 % of the "
+            "gap at 50k steps, 57 % of the others)",
             pol,
         )
     ]
@@ -350,15 +350,18 @@ def _round(store, pol, env, cfg, done, events) -> TimeVaryingPolicy:
         return pol
     note = f"; the current policy kept at {kept} of {len(gibbs.t)} times" if kept else ""
     if a < 1:
-        events.append(Event(done, "halved", f"step {a:g}: mean KL {kl:.3g}", new))
+        events.append(Event(done, "halved", f"least step {a:g}: per-time mean KL {kl:.3g}", new))
     events.append(Event(done, "update", f"step {a:g} to the Gibbs policy of q" + note, new))
     return new
 
 
 def _trust_region(pol, gibbs, store, env, cfg):
-    """pi' with natural parameters (1 - a)(old) + a(Gibbs) at every t, a halved from 1 until
-    the mean KL divergence between the behaviour policies over the data's (t, x) is at most
-    ``max_kl`` (as :func:`.q_learning.natural_step`); returns (policy, a, KL)."""
+    """pi' with natural parameters (1 - a_t)(old) + a_t(Gibbs) at each step time t, each a_t
+    halved from 1 until the mean KL divergence between the behaviour policies over the data at
+    that time is at most ``max_kl`` (as :func:`.q_learning.natural_step`, time by time: a mean
+    over all times let a Gibbs policy that q's time polynomials got wrong at a few times through,
+    with gains off by a factor of six there); returns (policy, the least a_t, the largest
+    per-time KL)."""
     ks, _ = store.arrays()
     x = store.data.x
     old = _tables(pol, env, None)
@@ -367,20 +370,25 @@ def _trust_region(pol, gibbs, store, env, cfg):
     So = np.einsum("tij,tkj->tik", old[2], old[2])
     Po, Pg = np.linalg.inv(So), np.linalg.inv(Sg)
     times = np.arange(env.max_steps) * env.dt
-    a, kl = 1.0, np.inf
+    nt = env.max_steps
+    a = np.ones(nt)
     for _ in range(20):
-        P = (1 - a) * Po + a * Pg
+        P = (1 - a)[:, None, None] * Po + a[:, None, None] * Pg
         S = np.linalg.inv(P)
-        K = S @ ((1 - a) * Po @ old[0] + a * Pg @ Kg)
-        k = np.einsum("tij,tj->ti", S, (1 - a) * np.einsum("tij,tj->ti", Po, old[1]))
-        k = k + np.einsum("tij,tj->ti", S, a * np.einsum("tij,tj->ti", Pg, kg))
+        mix = (1 - a)[:, None, None] * Po @ old[0] + a[:, None, None] * Pg @ Kg
+        K = S @ mix
+        lin = (1 - a)[:, None] * np.einsum("tij,tj->ti", Po, old[1])
+        lin = lin + a[:, None] * np.einsum("tij,tj->ti", Pg, kg)
+        k = np.einsum("tij,tj->ti", S, lin)
         S = 0.5 * (S + S.transpose(0, 2, 1))
-        kl = _mean_kl((K, k, S), (old[0], old[1], So), ks, x, cfg.explore_variance)
-        if kl <= cfg.max_kl:  # the last step's feedback also stands at t = T
+        kl_t = _kl_by_time((K, k, S), (old[0], old[1], So), ks, x, cfg.explore_variance, nt)
+        over = kl_t > cfg.max_kl
+        if not np.any(over):  # the last step's feedback also stands at t = T
             ext = (np.concatenate([v, v[-1:]]) for v in (K, k, S))
-            return _policy(np.append(times, env.horizon), *ext, env._problem.is_scalar), a, kl
-        a *= 0.5
-    return pol, 0.0, kl
+            pol_new = _policy(np.append(times, env.horizon), *ext, env._problem.is_scalar)
+            return pol_new, float(np.min(a)), float(np.max(kl_t))
+        a = np.where(over, 0.5 * a, a)
+    return pol, 0.0, float(np.max(kl_t))
 
 
 def _policy(times, K, k, S, scalar: bool) -> TimeVaryingPolicy:
@@ -396,13 +404,15 @@ def _raised(S: np.ndarray, variance: float) -> np.ndarray:
     return np.einsum("tij,tj,tkj->tik", vecs, np.maximum(vals, variance), vecs)
 
 
-def _mean_kl(new, old, ks, x, variance: float) -> float:
-    """Mean over the samples of KL(new_t(. | x) || old_t(. | x)), both behaviour policies
-    (covariance raised to ``variance``)."""
+def _kl_by_time(new, old, ks, x, variance: float, nt: int) -> np.ndarray:
+    """Per step time, the mean over its samples of KL(new_t(. | x) || old_t(. | x)), both
+    behaviour policies (covariance raised to ``variance``); 0 at times without samples."""
     Sn, So = _raised(new[2], variance)[ks], _raised(old[2], variance)[ks]
     dmu = np.einsum("pij,pj->pi", new[0][ks] - old[0][ks], x) + new[1][ks] - old[1][ks]
     Pinv = np.linalg.inv(So)
     quad = np.einsum("pi,pij,pj->p", dmu, Pinv, dmu)
     tr = np.einsum("pij,pji->p", Pinv, Sn)
     ld = np.linalg.slogdet(So)[1] - np.linalg.slogdet(Sn)[1]
-    return float(np.mean(0.5 * (tr + quad - Sn.shape[1] + ld)))
+    kl = 0.5 * (tr + quad - Sn.shape[1] + ld)
+    count = np.bincount(ks, minlength=nt)
+    return np.bincount(ks, weights=kl, minlength=nt) / np.maximum(count, 1)
