@@ -44,6 +44,9 @@ SPLIT = {
     # (its held-out check).
     "dev-random": {"finite": range(100, 120), "ergodic": range(0), "seeds": (10, 11)},
     "confirm": {"finite": range(200, 230), "ergodic": range(200, 230), "seeds": (700, 701, 702)},
+    # Added, and committed, after the confirm split's run and before any further change to the
+    # finite-horizon learner: that change's held-out check.
+    "confirm-b": {"finite": range(300, 330), "ergodic": range(0), "seeds": (800, 801, 802)},
 }
 #: The commit that added a split after the file's own (the others were added with the file).
 ADDED_AT = {"dev-random": "d5ef740", "confirm": "d5ef740"}
