@@ -49,7 +49,7 @@ SPLIT = {
     "confirm-b": {"finite": range(300, 330), "ergodic": range(0), "seeds": (800, 801, 802)},
 }
 #: The commit that added a split after the file's own (the others were added with the file).
-ADDED_AT = {"dev-random": "d5ef740", "confirm": "d5ef740"}
+ADDED_AT = {"dev-random": "d5ef740", "confirm": "d5ef740", "confirm-b": "3898d06"}
 DEV_SEEDS = (0, 1, 2)
 BUDGETS = (20_000, 50_000)
 DT = 0.01
