@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,10 +16,11 @@ from exploratory.applications.emv_learn import (
     LinearPortfolio,
     out_of_sample,
     plug_in,
+    regime_terminal_moments,
     terminal_moments,
 )
 from exploratory.applications.emv_martingale import _improve, fit_q, martingale_learner
-from exploratory.applications.market import Market, RegimeMarket
+from exploratory.applications.market import Market, RegimeMarket, wealth
 from exploratory.cli import main
 
 
@@ -32,14 +34,17 @@ def test_step_moments_are_the_sample_moments_of_the_returns():
 
 @pytest.mark.parametrize("gain, w", [(-0.5, 11.0), (-2.0, 1.6), (1.0, 0.5)])
 def test_terminal_moments_match_monte_carlo(gain, w):
-    """Exact E[x_T], Var(x_T) of u = gain (x - w) on the daily grid against 200k episodes
-    (gains small enough that the sample variance converges: log-variance gain^2 sigma^2 T <= 1)."""
+    """Exact E[x_T], Var(x_T) of u = gain (x - w) on the daily grid against 200k episodes,
+    within four standard errors, the variance's from the sample's fourth moment (gains small
+    enough that it converges: log-variance gain^2 sigma^2 T <= 1)."""
     p = EMVProblem(mu=0.1, sigma=0.4, r=0.02)
     m = Market(0.1, 0.4, 0.02)
-    oos = out_of_sample(p, m, LinearPortfolio(gain, w), episodes=200_000, seed=2)
+    xT = wealth(m.paths(200_000, 252, 1 / 252, seed=2), p.x0, LinearPortfolio(gain, w))[:, -1]
     mean, var = terminal_moments(p, m, gain, w)
-    assert abs(oos.terminal_mean - mean) < 4 * oos.mean_se
-    assert oos.terminal_variance == pytest.approx(var, rel=0.05)
+    c = xT - xT.mean()
+    s2 = np.mean(c**2)
+    assert abs(xT.mean() - mean) < 4 * math.sqrt(s2 / xT.size)
+    assert abs(s2 - var) < 4 * math.sqrt((np.mean(c**4) - s2**2) / xT.size)
 
 
 def test_terminal_moments_tend_to_the_closed_form_at_order_one():
@@ -83,9 +88,11 @@ def test_the_improvement_of_exact_moments_is_the_grid_optimum(mu, sigma):
         )
     mean, _ = terminal_moments(p, m, theta, w, dt)
     assert mean == pytest.approx(p.z, abs=1e-12 * max(1.0, abs(w)))
-    # and the grid's optimum tends to the continuous one: the gain and the variance at t = 0
+    # and the grid's optimum tends to the continuous one: -m1/m2 against -(mu - r)/sigma^2
+    # differs by sharpe^2 dt + 3/2 (mu - r) dt + sigma^2 dt / 2 to first order in dt
     sol = solve_emv(p)
-    assert theta == pytest.approx(sol.gain(), rel=3 * p.sharpe**2 * dt + 1e-3)
+    first = p.sharpe**2 * dt + 1.5 * abs(mu - 0.02) * dt + sigma**2 * dt / 2
+    assert theta == pytest.approx(sol.gain(), rel=1.1 * first)
 
 
 def test_fit_q_recovers_the_one_step_moments_whatever_the_behaviour():
@@ -164,17 +171,32 @@ def test_cli_half_life_is_refused_for_the_emv_algorithm(capsys):
 
 @pytest.mark.parametrize("rate", [0.0, 2.0])
 def test_regime_terminal_moments_match_monte_carlo(rate):
-    """The moment recursion through the regime's transition matrix against 200k episodes, for
-    the learned kind of policy and for the omniscient one (regime-dependent gain, w by start)."""
+    """The moment recursion through the regime's transition matrix against 200k episodes
+    simulated here, within four standard errors (the variance's from the sample's fourth
+    moment), for a constant gain and for regime-dependent gains with w by the start regime;
+    and the omniscient investor's exact moments are those of its own gains and multipliers."""
     p = EMVProblem(mu=0.3, sigma=0.2, r=0.02)
     m = RegimeMarket(((0.3, 0.2), (-0.1, 0.3)), 0.02, rate, 0.0)
+    paths = m.paths(200_000, 252, 1 / 252, seed=3)
+    regime = (paths.mu != 0.3).astype(int)  # 0 or 1, the regime in force at each step
+    for gains, ws in (((-0.8, -0.8), (3.0, 3.0)), ((-1.0, 0.5), (2.0, 3.0))):
+        g, w = np.asarray(gains), np.asarray(ws)[regime[:, 0]]
+        xT = wealth(paths, p.x0, lambda k, x: g[regime[:, k]] * (x - w))[:, -1]
+        mean, var = regime_terminal_moments(p, m, gains, ws)
+        c = xT - xT.mean()
+        assert abs(xT.mean() - mean) < 4 * math.sqrt(np.mean(c**2) / xT.size)
+        s2 = np.mean(c**2)
+        assert abs(s2 - var) < 4 * math.sqrt((np.mean(c**4) - s2**2) / xT.size)
     oos = out_of_sample(p, m, LinearPortfolio(-0.8, 3.0), episodes=200_000, seed=3)
-    ex = oos.exact
-    assert abs(oos.terminal_mean - ex["learned"]["terminal_mean"]) < 4 * oos.mean_se
-    assert oos.terminal_variance == pytest.approx(ex["learned"]["terminal_variance"], rel=0.03)
-    assert oos.omniscient_variance == pytest.approx(ex["omniscient"]["terminal_variance"], rel=0.05)
+    regimes = [replace(p, mu=mu, sigma=sig) for mu, sig in m.regimes]
+    own = regime_terminal_moments(p, m, tuple(-q.sharpe / q.sigma for q in regimes),
+                                  tuple(multiplier(q) for q in regimes))  # fmt: skip
+    assert (
+        oos.exact["omniscient"]["terminal_mean"],
+        oos.exact["omniscient"]["terminal_variance"],
+    ) == own
     se_o = math.sqrt(oos.omniscient_variance / oos.episodes)
-    assert abs(oos.omniscient_mean - ex["omniscient"]["terminal_mean"]) < 4 * se_o
+    assert abs(oos.omniscient_mean - own[0]) < 4 * se_o
 
 
 def test_the_grid_sweep_file_poses_every_learner_on_every_market(tmp_path):

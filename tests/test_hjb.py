@@ -319,3 +319,20 @@ def test_round_off_floor_with_a_wandering_update_is_converged():
     assert sol.converged and sol.iterations < 100 and sol.residual < 1e-9
     assert np.max(np.abs(sol.value - exact.value(sol.x))[inner]) < 1e-5
     assert np.max(np.abs(sol.variance - exact.policy.cov(0.0))[inner]) < 1e-8
+
+
+def test_the_variance_does_not_inherit_the_linear_solves_round_off():
+    """Family problem 5209: a wide default grid (about [-28, 22]) where |v| reaches 3e2 at the
+    ends. Unrefined, the sparse LU's round-off (eps h^-2 |v|), amplified by v'''s second
+    difference, put a spike of 1.6e-6 into the variance on the inner half; the extended-
+    precision refinement takes it to round-off, on the default grid and on finer ones."""
+    from exploratory.family import scalar_problem
+
+    p = scalar_problem(5209)
+    var = float(solve(p).policy.cov(0.0))
+    sol = solve_hjb(p)
+    for points in (None, 3201):
+        s = sol if points is None else solve_hjb(p, domain=(sol.x[0], sol.x[-1]), points=points)
+        lo, hi = s.x[0], s.x[-1]
+        inner = np.abs(s.x - 0.5 * (lo + hi)) <= 0.25 * (hi - lo)
+        assert np.max(np.abs(s.variance[inner] - var)) / var < 1e-8

@@ -121,3 +121,36 @@ def test_growing_event_says_whether_the_learned_closed_loop_grows(seed):
     true = np.max(2 * (d["A"] + d["B"] * K) + (d["C"] + d["D"] * K) ** 2)
     assert abs(true) > 0.5
     assert (res.count("growing") == 1) == (true > 0)
+
+
+def test_the_trust_region_holds_at_every_step_time():
+    """A Gibbs policy that is wrong at a few step times only (an offset of 8 there, as q's time
+    polynomials gave mid-horizon on a family problem) is taken in full at the other times and
+    shrunk where it is wrong, each time's mean KL within ``max_kl``. One step size for all the
+    times would have shrunk it everywhere, or let the wrong times through."""
+    from exploratory.family import finite_problem
+    from exploratory.learn.finite_q import _collect, _Episodes, _policy, _tables, _trust_region
+    from exploratory.learn.transitions import Transitions
+
+    env = LQVectorEnv(10, finite_problem(101), dt=0.01)
+    cfg = FiniteQConfig()
+    T, N = env.horizon, env.max_steps
+    current = _policy(np.array([0.0, T]), np.zeros((2, 1, 1)), np.zeros((2, 1)),
+                      np.ones((2, 1, 1)), True)  # fmt: skip
+    store = _Episodes(Transitions.empty(1, 1), [], [])
+    obs, _ = env.reset(seed=0)
+    _collect(env, obs, np.random.default_rng(1), _tables(current, env, 1.0), 20 * N, store)
+    times = np.arange(N + 1) * env.dt
+    wrong = (times > 0.4 * T) & (times < 0.45 * T)
+    gibbs = _policy(times, np.full((N + 1, 1, 1), -0.5), np.where(wrong, 8.0, 0.0)[:, None],
+                    np.full((N + 1, 1, 1), 0.5), True)  # fmt: skip
+    new, least, kl = _trust_region(current, gibbs, store, env, cfg)
+    assert kl <= cfg.max_kl and 0 < least < 1
+    for t in times[:-1]:
+        got, want = new.at(t), gibbs.at(t)
+        if wrong[round(t / env.dt)]:
+            assert abs(float(got.mean_offset[0])) < 0.5 * 8.0
+        else:
+            assert float(got.mean_gain[0, 0]) == pytest.approx(-0.5, rel=1e-12)
+            assert float(got.covariance[0, 0]) == pytest.approx(0.5, rel=1e-12)
+            assert float(got.mean_offset[0]) == pytest.approx(float(want.mean_offset[0]), abs=1e-12)

@@ -26,6 +26,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -216,30 +217,25 @@ def _exact(problem: EMVProblem, market, control, dt: float) -> dict | None:
     if not isinstance(control, LinearPortfolio):
         return None
     if isinstance(market, Market):
-        cases = {
-            "learned": (control.gain, control.w),
-            "omniscient": (-problem.sharpe / problem.sigma, multiplier(problem)),
-        }
-
-        def moments(g, w):
-            return terminal_moments(problem, market, g, w, dt)
+        moments = partial(terminal_moments, problem, market, dt=dt)
+        learned = (control.gain, control.w)
+        omniscient = (-problem.sharpe / problem.sigma, multiplier(problem))
     elif isinstance(market, RegimeMarket) and not market.drift:
+        moments = partial(regime_terminal_moments, problem, market, dt=dt)
         regimes = [replace(problem, mu=mu, sigma=sig) for mu, sig in market.regimes]
-        cases = {
-            "learned": ((control.gain,) * 2, (control.w,) * 2),
-            "omniscient": (tuple(-q.sharpe / q.sigma for q in regimes),
-                           tuple(multiplier(q) for q in regimes)),
-        }  # fmt: skip
-
-        def moments(g, w):
-            return regime_terminal_moments(problem, market, g, w, dt)
+        learned = ((control.gain,) * 2, (control.w,) * 2)
+        omniscient = (tuple(-q.sharpe / q.sigma for q in regimes),
+                      tuple(multiplier(q) for q in regimes))  # fmt: skip
     else:
         return None
     out = {}
-    for name, (g, w) in cases.items():
+    for name, (g, w) in (("learned", learned), ("omniscient", omniscient)):
         m, v = moments(g, w)
-        sharpe = _sharpe(m, v, problem.x0)
-        out[name] = {"terminal_mean": m, "terminal_variance": v, "sharpe": sharpe}
+        out[name] = {
+            "terminal_mean": m,
+            "terminal_variance": v,
+            "sharpe": _sharpe(m, v, problem.x0),
+        }
     return out
 
 

@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -89,16 +88,6 @@ class MartingaleRun:
     psi2: float
     w: float
     rounds: list[dict[str, float]] = field(default_factory=list)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The learned parameters, the rounds and the events, JSON-ready."""
-        return {
-            "w": self.w,
-            "gain": self.policy.gain,
-            "psi1": self.psi1,
-            "psi2": self.psi2,
-            "rounds": self.rounds,
-        }
 
 
 @dataclass
