@@ -136,7 +136,8 @@ def oracle(p, env, steps: int, seed: int):
     (A, B), collects ``steps`` steps at the optimum's mean with the learners' exploration
     variance (1), estimates (A, B) by generalised least squares with the *true* noise
     covariance (the maximum-likelihood estimate for the Euler chain), and plays the optimum of
-    the estimated problem."""
+    the estimated problem. ``information_bound.py`` computes its limit exactly, and the bound
+    for any learner."""
     from exploratory.learn.collect import collect, explore, start
     from exploratory.learn.dynamics import _drift_gls
     from exploratory.learn.transitions import Transitions

@@ -251,3 +251,33 @@ def test_runaway_reweighting_of_the_noise_fit_is_discarded():
     assert abs(fit.Q[0, 0, 0, 0] / 1.198**2 - 1) < 0.1
     g = evaluate_policy(p, ZERO).growth_rate
     assert abs(fit.growth(ZERO) - g) < 3.5 * fit.growth_se(ZERO)
+
+
+def test_no_behaviour_identifies_the_drift_along_the_noise_better_than_one_over_T():
+    """Moving (A, B) by a (C, D) changes the drift by a sigma(x, u), so each transition's
+    log-likelihood changes by a (dx - b dt) / sigma - a^2 dt / 2: the Fisher information about a
+    is T = N dt whatever the behaviour (docs/learning.md, "The information bound"). The maximum
+    likelihood estimate of (A, B) from the true noise, over independent seeds, has T Var(a_hat)
+    at 1 under two behaviours, the optimum's mean and a gain that cancels the closed loop's
+    state noise (C + D theta = 0), although the second tells the other direction of (A, B)
+    several times better. Train-split problem 5; four standard errors of a sample variance."""
+    p = scalar_problem(5)
+    A, B, C, D = (float(np.ravel(getattr(p, k))[0]) for k in "ABCD")
+    steps, dt, seeds = 1000, 0.01, 200
+    T = steps * dt
+    spread = {}
+    for name, gain in (("optimum", float(solve(p).policy.mean_gain.item())), ("quiet", -C / D)):
+        est = []
+        for seed in range(seeds):
+            data = _data(p, LinearGaussianPolicy(gain, 0.0, 1.0), steps, seed)
+            x, u = data.x[:, 0], data.u[:, 0]
+            s = C * x + D * u  # the true noise: the generalised least squares is the MLE
+            F = np.stack([x, u], axis=1) / s[:, None]
+            (a_hat, b_hat), *_ = np.linalg.lstsq(F, (data.xn[:, 0] - x) / (s * dt), rcond=None)
+            dA, dB = a_hat - A, b_hat - B
+            est.append(((dA * C + dB * D) / (C * C + D * D), (dB * C - dA * D) / (C * C + D * D)))
+        spread[name] = T * np.var(np.array(est), axis=0, ddof=1)
+    tol = 4 * np.sqrt(2 / (seeds - 1))
+    for name in spread:
+        assert abs(spread[name][0] - 1) < tol, (name, spread[name])
+    assert spread["quiet"][1] < spread["optimum"][1] / 3, spread
