@@ -12,8 +12,8 @@ problem has one Brownian motion, and its drift is A x + B u and its noise sigma 
 Move (A, B) along (C, D): (A, B) -> (A + a C, B + a D). The drift changes by a * sigma, so each
 Euler transition's log-likelihood changes by a (dx - b dt) / sigma - a^2 dt / 2, whatever the
 state and the action were. Over N transitions the log-likelihood in a is a S - a^2 T / 2 with
-T = N dt: the Fisher information about a is exactly T, for every behaviour policy, adaptive or
-not, and S - a T is exactly N(0, T). The data say nothing about a that a Gaussian observation
+T = N dt: the Fisher information about a is T (dt per transition, 0 where sigma = 0), for every
+behaviour policy, adaptive or not, and S - a T is exactly N(0, T). The data say nothing about a that a Gaussian observation
 of a with variance 1 / T does not say, and no experiment design changes that.
 
 **What it computes**, per problem p of the split, at T = steps * dt:
