@@ -13,8 +13,9 @@ Move (A, B) along (C, D): (A, B) -> (A + a C, B + a D). The drift changes by a *
 Euler transition's log-likelihood changes by a (dx - b dt) / sigma - a^2 dt / 2, whatever the
 state and the action were. Over N transitions the log-likelihood in a is a S - a^2 T / 2 with
 T = N dt: the Fisher information about a is T (dt per transition, 0 where sigma = 0), for every
-behaviour policy, adaptive or not, and S - a T is exactly N(0, T). The data say nothing about a that a Gaussian observation
-of a with variance 1 / T does not say, and no experiment design changes that.
+behaviour policy, adaptive or not, and S - a T is exactly N(0, T). The data say nothing about a
+that a Gaussian observation of a with variance 1 / T does not say, and no experiment design
+changes that.
 
 **What it computes**, per problem p of the split, at T = steps * dt:
 
@@ -50,7 +51,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from problem_family import DT, RESULTS, SCALAR_BUDGETS, SPLIT, split_commit  # noqa: E402
 
 TOLERANCES = (1e-2, 2e-3)
-#: The issue's targets: the tolerance at each budget, at which the Bayes bound is computed.
+#: The learning targets (docs/learning.md): the tolerance at each budget, where the Bayes
+#: bound is computed.
 TARGETS = {SCALAR_BUDGETS[0]: 1e-2, SCALAR_BUDGETS[1]: 2e-3}
 Z_GRID = np.linspace(-5.0, 5.0, 201)  # a - a0 in units of 1 / sqrt(T): the plug-in's curve
 BAYES_GRID = np.linspace(-6.0, 6.0, 81)  # the same, for the Bayes bound's inner maximum
