@@ -48,7 +48,15 @@ from scipy.optimize import minimize
 from scipy.stats import norm
 
 sys.path.insert(0, str(Path(__file__).parent))
-from problem_family import DT, RESULTS, SCALAR_BUDGETS, SPLIT, split_commit  # noqa: E402
+from problem_family import (  # noqa: E402
+    DT,
+    RESULTS,
+    SCALAR_BUDGETS,
+    SPLIT,
+    _gap,
+    _num,
+    split_commit,
+)
 
 TOLERANCES = (1e-2, 2e-3)
 #: The learning targets (docs/learning.md): the tolerance at each budget, where the Bayes
@@ -64,13 +72,6 @@ def shifted(p, a: float):
     """p with (A, B) moved by a (C, D): the direction the data identify least."""
     A, B, C, D = (float(np.ravel(getattr(p, k))[0]) for k in "ABCD")
     return p.replace(A=A + a * C, B=B + a * D)
-
-
-def _uniform_mean(k2: float, k1: float, k0: float) -> float:
-    """E[k2 x^2 / 2 + k1 x + k0], x ~ U(X0_LOW, X0_HIGH)."""
-    m1 = 0.5 * (X0_LOW + X0_HIGH)
-    s2 = (X0_LOW**2 + X0_LOW * X0_HIGH + X0_HIGH**2) / 3.0
-    return 0.5 * k2 * s2 + k1 * m1 + k0
 
 
 class Scorer:
@@ -99,6 +100,7 @@ class Scorer:
     def worst(self, policy) -> np.ndarray:
         """The worst gap of ``policy`` on each p_a (0 where the gap is undefined)."""
         from exploratory.evaluate import evaluate_policy
+        from exploratory.learn.scoring import _mean_uniform
 
         out = np.zeros(len(self.problems))
         for i, (q, e) in enumerate(zip(self.problems, self.ends)):
@@ -109,7 +111,8 @@ class Scorer:
                 out[i] = np.inf
                 continue
             vstar, j0, at = e
-            gaps = [(vstar - _uniform_mean(ev.k2, ev.k1, ev.k0)) / (vstar - j0)]
+            j = _mean_uniform(q, ev.k2, ev.k1, ev.k0, X0_LOW, X0_HIGH)
+            gaps = [(vstar - j) / (vstar - j0)]
             gaps += [(v - float(ev.value(x))) / (v - v0) for x, (v, v0) in zip((-1.0, 1.0), at)]
             out[i] = max(gaps)
         return out
@@ -222,17 +225,6 @@ def run_z(job: tuple[int, int, int]) -> dict:
     return {"problem": pseed, "seed": seed, "steps": steps, "z": float(xi.sum() / np.sqrt(xi.size))}
 
 
-def _num(v: float) -> float | None:
-    return float(v) if np.isfinite(v) else None
-
-
-def _worst_gap(r: dict) -> float:
-    if r["status"] != "ok" or r["gap"] is None:
-        return np.inf
-    vals = [r["gap"]] + [r["gap_at"][k] for k in ("-1.0", "1.0")]
-    return max(np.inf if v is None else v for v in vals)
-
-
 def _plug_in_at(data: dict) -> dict[tuple[int, int, int], float]:
     """The plug-in's worst gap at each run's own noise: (problem, seed, steps) -> gap."""
     curves = {(b["problem"], b["steps"]): b["plug_in_curve"] for b in data["bounds"]}
@@ -258,7 +250,7 @@ def share_table(data: dict, learned: list[dict]) -> list[str]:
             cells.append(f"{np.mean([b['bayes'] for b in sel]):.1%}" if target else "-")
             for alg in ("q-learning", "actor-critic", "oracle"):
                 runs = [r for r in learned if r["learner"] == alg and r["steps"] == steps]
-                ok = sum(_worst_gap(r) <= tol for r in runs)
+                ok = sum(_gap(r) <= tol for r in runs)
                 cells.append(f"{ok}/{len(runs)} ({ok / max(1, len(runs)):.1%})")
             cells.append("≥ 99 %" if target else "-")
             lines.append(f"| {steps}, {tol:.1%} | " + " | ".join(cells) + " |")
@@ -279,7 +271,7 @@ def run_table(data: dict, learned: list[dict]) -> list[str]:
             for r in learned:
                 if r["learner"] == alg and r["steps"] == steps:
                     plug_ok = plug[(r["problem"], r["seed"], steps)] <= 1e-2
-                    counts[2 * (not plug_ok) + (not _worst_gap(r) <= 1e-2)] += 1
+                    counts[2 * (not plug_ok) + (not _gap(r) <= 1e-2)] += 1
             both, only_plug, only_learner, neither = counts
             lines.append(f"| {steps} | {alg} | {both} | {neither} | {only_plug} | {only_learner} |")
     return lines
@@ -305,9 +297,7 @@ def more_data_table(data: dict, learned: list[dict]) -> list[str]:
     ]
     for alg in ("q-learning", "actor-critic", "oracle"):
         gap = {
-            (r["problem"], r["seed"], r["steps"]): _worst_gap(r)
-            for r in learned
-            if r["learner"] == alg
+            (r["problem"], r["seed"], r["steps"]): _gap(r) for r in learned if r["learner"] == alg
         }
         up = [k for k in pairs if _rose(gap[(*k, small)], gap[(*k, big)])]
         also = sum(_rose(plug[(*k, small)], plug[(*k, big)]) for k in up)
