@@ -75,8 +75,9 @@ def shifted(p, a: float):
 
 
 class Scorer:
-    """The worst of the three gaps of any policy on p_a, for a fixed set of shifts a: each
-    p_a's optimum and trivial policy are computed once."""
+    """The worst of the three gaps of any policy on p_a, for a fixed set of shifts a: the gaps
+    of ``exploratory.learn.scoring.score_policy`` (the same formulas, and equal to its result),
+    with each p_a's optimum and trivial policy computed once instead of on every call."""
 
     def __init__(self, p, shifts: np.ndarray):
         from exploratory.errors import ExploratoryError
