@@ -264,3 +264,25 @@ def test_monte_carlo_refuses_a_truncation_horizon_and_a_dt_that_does_not_divide_
         mc_value(p, pol, 1.0, paths=100, dt=0.01, truncation=1.0)
     with pytest.raises(ParameterError, match="dt: must divide"):
         mc_value(p, pol, 1.0, paths=100, dt=0.03)
+
+
+@pytest.mark.parametrize("include_entropy", [True, False])
+def test_piecewise_linear_policy_value_equals_the_pointwise_moment_odes(include_entropy):
+    """Between grid times the evaluator rebuilds the moment ODE from three points (quadratic in
+    time) and log det Sigma from one eigen-decomposition; the same policy given as a callable
+    interpolant is integrated with the moment system recomputed at every time."""
+    p = LQProblem.random(3, 2, 2, seed=11).replace(
+        rho=0.2, horizon=1.5, G=np.diag([0.5, 0.2, 0.1]), H=[0.1, -0.2, 0.3]
+    )
+    rng = np.random.default_rng(4)
+    t = np.array([0.0, 0.2, 0.5, 0.6, 1.1, 1.5])
+    K = rng.normal(scale=0.5, size=(t.size, 2, 3))
+    k = rng.normal(scale=0.3, size=(t.size, 2))
+    L = rng.normal(scale=0.6, size=(t.size, 2, 2))
+    S = L @ L.transpose(0, 2, 1) + 0.05 * np.eye(2)
+    linear = TimeVaryingPolicy(t, K, k, S)
+    pointwise = TimeVaryingPolicy(t, K, k, S, interpolant=linear.parts)
+    xs = rng.normal(size=(4, 3))
+    a = evaluate_policy(p, linear, include_entropy=include_entropy).value(xs)
+    b = evaluate_policy(p, pointwise, include_entropy=include_entropy).value(xs)
+    assert np.allclose(a, b, rtol=1e-8, atol=1e-10)

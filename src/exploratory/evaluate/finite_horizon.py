@@ -24,7 +24,7 @@ from ..model.arrays import plain, states
 from ..model.policy import Policy, TimeVaryingPolicy
 from ..model.problem import LQProblem
 from ..model.setting import FiniteHorizon, require_setting
-from .moments import linear_parts, noise_terms, regularisation, reward_parts
+from .moments import MomentSystem, linear_parts, moment_system, regularisation
 
 __all__ = ["FiniteHorizonEvaluation", "evaluate_finite_horizon"]
 
@@ -58,39 +58,76 @@ class FiniteHorizonEvaluation:
 
     def _run_moments(self, mu0: np.ndarray, S0: np.ndarray):
         """(E X_T, E X_T X_T', the discounted running reward) from initial moments (b, n),
-        (b, n, n): the moment ODE is linear in them, so a random X_0 needs only its moments."""
+        (b, n, n): the moment ODE is linear in them, so a random X_0 needs only its moments.
+
+        With z = (1, mu, vec S) per initial state, dz/dt = G(t) z and the running reward is
+        int e^{-rho t} l(t)'z dt (:func:`.moments.moment_system`). Between two grid times of
+        a linearly interpolated policy, G and the entropy-free part of l are quadratic in the
+        interpolation weight s, so three evaluations give them exactly, and
+        log det Sigma(s) = log det Sigma_0 + sum_i log(1 + s e_i) with e_i the eigenvalues of
+        L^{-1}(Sigma_1 - Sigma_0)L^{-T}, L L' = Sigma_0."""
         p, pol = self.problem, self.policy
         b, n = mu0.shape
-        sizes = (b * n, b * n * n, b)
-
-        def rhs(t: float, y: np.ndarray) -> np.ndarray:
-            mu = y[: sizes[0]].reshape(b, n)
-            S = y[sizes[0] : sizes[0] + sizes[1]].reshape(b, n, n)
-            K, k, Sig = pol.parts(min(t, pol.horizon))
-            at = pol.at(min(t, pol.horizon))
-            W, w1, c0 = reward_parts(p, at, self.include_entropy)
-            A_bar = p.A + p.B @ K
-            extra, Cb = noise_terms(p, K, k, Sig, mu)
-            dS = A_bar @ S
-            dS = dS + dS.transpose(0, 2, 1) + extra
-            for Cj in Cb:
-                dS += Cj @ S @ Cj.T
-            dmu = mu @ A_bar.T + p.B @ k
-            reward = -(np.einsum("ab,iab->i", W, S) + mu @ w1 + c0)
-            return np.concatenate([dmu.ravel(), dS.ravel(), math.exp(-p.rho * t) * reward])
-
-        y = np.concatenate([mu0.ravel(), S0.ravel(), np.zeros(b)])
-        # a smooth (interpolated) policy in one integration; a linearly interpolated one piece
-        # by piece, since its coefficients have kinks at the grid times
+        dim = 1 + n + n * n
+        z = np.concatenate([np.ones((1, b)), mu0.T, S0.reshape(b, n * n).T])
+        y = np.concatenate([z.ravel(), np.zeros(b)])
         T = p.setting.T
-        smooth = pol.smooth or T != pol.horizon
-        grid = np.array([0.0, T]) if smooth else pol.t
-        for t0, t1 in zip(grid[:-1], grid[1:]):
+        if pol.smooth:
+            pieces = [((0.0, T), self._pointwise)]
+        else:
+            grid = np.append(pol.t[pol.t < T * (1 - 1e-12)], T)
+            ends = [self._entropy_free(t) for t in grid]  # each grid time ends two pieces
+            pieces = [
+                ((t0, t1), self._quadratic(t0, t1, e0, e1))
+                for t0, t1, e0, e1 in zip(grid, grid[1:], ends, ends[1:])
+            ]
+        for (t0, t1), coeffs in pieces:
+
+            def rhs(t: float, y: np.ndarray, coeffs=coeffs) -> np.ndarray:
+                G, ell = coeffs(t)
+                zt = y[: dim * b].reshape(dim, b)
+                return np.concatenate([(G @ zt).ravel(), math.exp(-p.rho * t) * (ell @ zt)])
+
             sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-11, atol=1e-13)
             y = sol.y[:, -1]
-        mu = y[: sizes[0]].reshape(b, n)
-        S = y[sizes[0] : sizes[0] + sizes[1]].reshape(b, n, n)
-        return mu, S, y[-b:]
+        z = y[: dim * b].reshape(dim, b)
+        return z[1 : 1 + n].T, z[1 + n :].T.reshape(b, n, n), y[dim * b :]
+
+    def _pointwise(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(G(t), l(t)) of the feedback in force at time t."""
+        ms = moment_system(self.problem, self.policy.at(t), include_entropy=self.include_entropy)
+        return ms.G, ms.ell
+
+    def _entropy_free(self, t: float) -> MomentSystem:
+        return moment_system(self.problem, self.policy.at(t), include_entropy=False)
+
+    def _quadratic(self, t0: float, t1: float, e0: MomentSystem, e1: MomentSystem):
+        """(G(t), l(t)) on [t0, t1], where the policy is linear in t (see :meth:`_run_moments`);
+        ``e0``, ``e1``: the entropy-free moment systems at t0 and t1."""
+        p, pol = self.problem, self.policy
+        ends = (e0, self._entropy_free(0.5 * (t0 + t1)), e1)
+        G0, Gm, G1 = (e.G for e in ends)
+        l0, lm, l1 = (e.ell for e in ends)
+        G_1, G_2 = 4 * Gm - 3 * G0 - G1, 2 * (G0 + G1) - 4 * Gm
+        l_1, l_2 = 4 * lm - 3 * l0 - l1, 2 * (l0 + l1) - 4 * lm
+        entropy = self.include_entropy and not pol.classical
+        if entropy:
+            S0, S1 = pol.parts(t0)[2], pol.parts(t1)[2]
+            L = np.linalg.cholesky(S0)
+            Li = np.linalg.inv(L)
+            e = np.linalg.eigvalsh(Li @ (S1 - S0) @ Li.T)
+            base = np.linalg.slogdet(S0)[1] + p.m * math.log(2 * math.pi * math.e)
+        h = t1 - t0
+
+        def coeffs(t: float) -> tuple[np.ndarray, np.ndarray]:
+            s = (t - t0) / h
+            ell = l0 + s * (l_1 + s * l_2)
+            if entropy:
+                ell = ell.copy()
+                ell[0] += 0.5 * p.lam * (base + float(np.sum(np.log1p(s * e))))
+            return G0 + s * (G_1 + s * G_2), ell
+
+        return coeffs
 
     def value(self, x: Any) -> Any:
         """J(x) = E[int_0^T e^{-rho t}(r + lam H) dt + e^{-rho T} h(X_T)] from X_0 = x."""

@@ -107,19 +107,26 @@ def moment_system(
     mu, S = slice(1, 1 + n), slice(1 + n, dim)
     G[mu, 0] = Bk
     G[mu, mu] = Ab
-    LS = np.kron(Ab, eye) + np.kron(eye, Ab)
-    Tmu = np.kron(Bk[:, None], eye) + np.kron(eye, Bk[:, None])
+    LS = _kron(Ab, eye) + _kron(eye, Ab)
+    Tmu = _kron(Bk[:, None], eye) + _kron(eye, Bk[:, None])
     const = np.zeros((n, n))
     for Cj, Dj in zip(p.C, p.D):
         Cb = Cj + Dj @ K
         dj = Dj @ k
-        LS += np.kron(Cb, Cb)
-        Tmu += np.kron(Cb, dj[:, None]) + np.kron(dj[:, None], Cb)
+        LS += _kron(Cb, Cb)
+        Tmu += _kron(Cb, dj[:, None]) + _kron(dj[:, None], Cb)
         const += np.outer(dj, dj) + Dj @ Sig @ Dj.T
     G[S, S] = LS
     G[S, mu] = Tmu
     G[S, 0] = const.reshape(-1)
     return MomentSystem(G=G, ell=reward_vector(problem, policy, include_entropy), n=n)
+
+
+def _kron(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The Kronecker product of two matrices (numpy's ``kron`` without its generality, which
+    costs more than the product itself at these sizes)."""
+    (p, q), (r, s) = a.shape, b.shape
+    return (a[:, None, :, None] * b[None, :, None, :]).reshape(p * r, q * s)
 
 
 def reward_parts(

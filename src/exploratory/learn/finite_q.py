@@ -168,7 +168,7 @@ def _noise_weights(store, fit, theta_J, n: int, degree: int, env) -> np.ndarray:
     floored at 1e-2 times their median (as :mod:`.critic` weights)."""
     ks, last = store.arrays()
     per = _basis(ks * env.dt, env.episode, degree) @ theta_J.reshape(-1, degree + 1).T
-    K2 = np.array([sym_from(c, n) for c in per[:, 1 + n :]])
+    K2 = sym_from(per[:, 1 + n :], n)
     S = fit.noise
     KS = np.einsum("pij,pjl->pil", K2, S)
     var = 0.5 * np.einsum("pij,pji->p", KS, KS) * env.dt**2

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from ..errors import ParameterError
@@ -79,12 +81,21 @@ def sym_features(a: np.ndarray) -> np.ndarray:
 
 
 def sym_from(theta: np.ndarray, k: int) -> np.ndarray:
-    """The symmetric k x k matrix whose upper triangle (row by row) is ``theta``."""
-    iu, ju = np.triu_indices(k)
-    S = np.zeros((k, k))
-    S[iu, ju] = theta
-    S[ju, iu] = theta
+    """The symmetric k x k matrix whose upper triangle (row by row) is ``theta`` (the last
+    axis; leading axes give a stack of matrices)."""
+    iu, ju = _triu(k)
+    theta = np.asarray(theta, dtype=float)
+    S = np.zeros(theta.shape[:-1] + (k, k))
+    S[..., iu, ju] = theta
+    S[..., ju, iu] = theta
     return S
+
+
+@cache
+def _triu(k: int) -> tuple[np.ndarray, np.ndarray]:
+    iu, ju = np.triu_indices(k)
+    iu.flags.writeable = ju.flags.writeable = False
+    return iu, ju
 
 
 def quadratic_monomials(z: np.ndarray) -> np.ndarray:
