@@ -140,13 +140,22 @@ def _hjb_lq_worst() -> float:
 
 
 #: name -> (read the value from its results file, format it)
+#: The limit benchmark's settings, each run (and its results file written) on its own.
+LIMIT_SETTINGS = ("scalar", "matrix", "finite", "ergodic")
+
+
+def _limit_rows(split: str) -> list[dict]:
+    """The summary rows of the limit benchmark's per-setting results files of ``split``."""
+    return [r for s in LIMIT_SETTINGS for r in load(f"learning_limit_{split}_{s}.json")["summary"]]
+
+
 def _limit_table(split: str) -> Callable[[], str]:
     """The limit benchmark's summary as a markdown table: per setting, budget, learner and
     tolerance, the limit, the learner's share with its interval, and the agreement with the
     plug-in at each run's own noise."""
 
     def read() -> str:
-        rows = load(f"learning_limit_{split}.json")["summary"]
+        rows = _limit_rows(split)
         lines = [
             "| setting | steps | learner | tolerance | limit | share (runs) | 95 % interval | "
             "at the limit | agreement |",
@@ -171,7 +180,7 @@ def _limit_medians(split: str, setting: str, learner: str) -> Callable[[], str]:
 
     def read() -> str:
         rows = [
-            r for r in load(f"learning_limit_{split}.json")["summary"]
+            r for r in _limit_rows(split)
             if r["setting"] == setting and r["learner"] == learner and r["tolerance"] == 0.01
         ]  # fmt: skip
         return "; ".join(

@@ -2,10 +2,24 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 from exploratory import LQProblem
+
+
+def pytest_configure(config):
+    """Under pytest-xdist each worker has a core: BLAS runs one thread in it, since the
+    workers' threads would only wait on each other (a test that needs more sets its own)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # the learn extra is not installed
+            return
+        threadpool_limits(limits=1, user_api="blas")
+
 
 #: (gain shift, offset shift, covariance factor) of the perturbed policies that must do worse
 #: than an optimum

@@ -158,18 +158,18 @@ def test_episode_length_and_out_of_bounds_truncation():
 
 def test_action_clipping_never_binds_for_the_test_policies():
     """Clipping at the action scale changes no policy value here: with the optimal and the
-    trivial policy, over 10^6 steps on each test problem, no action is clipped (so the values
-    are unchanged exactly, well within 1e-6)."""
+    trivial policy, over 10^6 steps on each test problem (1000 copies for 10 time units), no
+    action is clipped (so the values are unchanged exactly, well within 1e-6)."""
     for c in SCALAR.values():
         p = LQProblem(**c)
         opt = solve(p).policy
         triv = LinearGaussianPolicy(0.0, 0.0, float(opt.covariance[0, 0]))
         for pol in (opt, triv):
-            venv = LQVectorEnv(100, p)
+            venv = LQVectorEnv(1000, p)
             x, _ = venv.reset(seed=0)
             rng = np.random.default_rng(0)
             clipped = 0
-            for _ in range(10_000):
+            for _ in range(1000):
                 u = pol.sample(x[:, 0], seed=rng)
                 x, _, _, _, info = venv.step(u[:, None] / venv.action_scale)
                 clipped += int(np.sum(info["clipped"]))

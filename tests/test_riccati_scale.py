@@ -4,6 +4,8 @@ small Kronecker reference kept here as the independent check of the O(n^3) solve
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -97,7 +99,21 @@ def test_carex_against_scipy(case):
     19, |A| ~ 6e11, the residual in the given ones is round-off in A'K2 for either). Case 13,
     at the stability boundary (-5e-13: no strictly stabilising solution to the precision of the
     data), is skipped, and says so. No case is refused: case 19, which SciPy's own test marks
-    "Bad Residual Accuracy", is solved with a smaller residual than SciPy's."""
+    "Bad Residual Accuracy", is solved with a smaller residual than SciPy's. Run at two BLAS
+    threads, the rounding under which SciPy's balanced CARE start failed on case 19."""
+    with _blas_threads(2):
+        _check_carex(case)
+
+
+def _blas_threads(k: int):
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # the learn extra is not installed: the process's own threads
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=k, user_api="blas")
+
+
+def _check_carex(case) -> None:
     i, a, b, q, r, _ = case
     X, abscissa = _scipy(a, b, q, r)
     if X is None:

@@ -1,0 +1,76 @@
+"""The test suite's wall time in a fresh environment, as CI measures it.
+
+Run:  python benchmarks/suite_time.py
+Writes benchmarks/results/suite_time.{json,md}.
+
+Clones the committed HEAD into a temporary directory and runs its ``.ci/run`` there: a fresh
+virtual environment, the README's Quickstart install (which runs the demo), the SAC extra,
+ruff, then the README's test command, whose wall time ``.ci/run`` prints. Records that time,
+the whole run's, and the suite's counts of passed and skipped tests. The figure depends on the
+machine and on what else runs on it; the results file says which machine, and the README quotes
+it as measured there.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import code_commit, machine, save  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def run_ci() -> dict:
+    """Run ``.ci/run`` on a fresh clone of HEAD; its suite time, total time and test counts."""
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = Path(tmp) / "clone"
+        subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
+        t0 = time.perf_counter()
+        out = subprocess.run(
+            ["bash", str(clone / ".ci" / "run")], capture_output=True, text=True, check=False
+        )
+        total = time.perf_counter() - t0
+    text = out.stdout + out.stderr
+    if out.returncode != 0:
+        sys.exit(f"error: .ci/run failed (exit {out.returncode}):\n{text[-3000:]}")
+    suite = re.search(r"the test suite took (\d+) s", text)
+    counts = re.search(r"(\d+) passed(?:, (\d+) skipped)?", text)
+    if suite is None or counts is None:
+        sys.exit(f"error: .ci/run printed no suite time or counts:\n{text[-3000:]}")
+    return {
+        "suite_seconds": int(suite.group(1)),
+        "ci_seconds": round(total),
+        "passed": int(counts.group(1)),
+        "skipped": int(counts.group(2) or 0),
+    }
+
+
+def main() -> None:
+    res = {"code_commit": code_commit(), **run_ci(), "machine": machine()}
+    md = "\n".join(
+        [
+            "# The test suite's wall time in a fresh environment",
+            "",
+            f"`python benchmarks/suite_time.py` at {res['code_commit']} on "
+            f"{res['machine']['cpus']} CPUs, {res['machine']['date']}: `.ci/run` on a fresh "
+            "clone (fresh virtual environment, install, demo, ruff, suite).",
+            "",
+            "| suite (s) | whole CI run (s) | passed | skipped |",
+            "|---|---|---|---|",
+            f"| {res['suite_seconds']} | {res['ci_seconds']} | {res['passed']} | "
+            f"{res['skipped']} |",
+            "",
+        ]
+    )
+    save(RESULTS / "suite_time", res, md)
+
+
+if __name__ == "__main__":
+    main()
