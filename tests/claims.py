@@ -192,6 +192,19 @@ def _limit_medians(split: str, setting: str, learner: str) -> Callable[[], str]:
     return read
 
 
+def _limit_share(split: str, setting: str, learner: str, steps: int, tol: float):
+    """'share (limit L)' of one row of the limit benchmark's summary."""
+
+    def read() -> str:
+        (r,) = [
+            r for r in _limit_rows(split)
+            if (r["setting"], r["learner"], r["steps"], r["tolerance"]) == (setting, learner, steps, tol)
+        ]  # fmt: skip
+        return f"{100 * r['share']:.1f} % (limit {100 * r['limit']:.1f} %)"
+
+    return read
+
+
 CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     # the Riccati solver (riccati_scale.json)
     "carex19-error": (_carex(19, "error"), sci(1)),

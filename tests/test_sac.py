@@ -5,19 +5,23 @@ actor of SB3's interface whose policy is known in closed form."""
 
 from __future__ import annotations
 
+from importlib.util import find_spec
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
-pytest.importorskip("gymnasium")
+from exploratory import LinearGaussianPolicy
+from exploratory.evaluate import discrete_value
+from exploratory.learn.scoring import gap_ends, score_policy
+from exploratory.testing.examples import learning_problems
 
-from exploratory import LinearGaussianPolicy  # noqa: E402
-from exploratory.evaluate import discrete_value  # noqa: E402
-from exploratory.learn.sac import sac_policy_gap  # noqa: E402
-from exploratory.learn.scoring import gap_ends, score_policy  # noqa: E402
-from exploratory.testing.examples import learning_problems  # noqa: E402
+# torch is imported by the tests that run, not at collection (every pytest-xdist worker
+# collects every module, and importing torch costs seconds)
+pytestmark = pytest.mark.skipif(
+    find_spec("torch") is None or find_spec("gymnasium") is None,
+    reason="the sac extra (torch) and the learn extra (gymnasium) are needed",
+)
 
 
 class _LinearActor:
@@ -28,10 +32,14 @@ class _LinearActor:
         self.K, self.k, self.phi, self.s = K, k, phi, s
 
     def get_action_dist_params(self, obs):
+        import torch
+
         mu = (self.K * obs + self.k) / self.s
         return mu, torch.full_like(mu, float(np.log(np.sqrt(self.phi) / self.s))), {}
 
     def action_log_prob(self, obs):
+        import torch
+
         mu, log_std, _ = self.get_action_dist_params(obs)
         return torch.tanh(mu + log_std.exp() * torch.randn_like(mu)), None
 
@@ -43,6 +51,8 @@ def test_network_gap_is_the_exact_gap_of_the_policy_it_plays():
     p = learning_problems()["ANCHORS"]
     K, k, phi, s = -0.6, 0.15, 0.05, 1e3
     model = SimpleNamespace(policy=SimpleNamespace(actor=_LinearActor(K, k, phi, s)))
+    from exploratory.learn.sac import sac_policy_gap
+
     g = sac_policy_gap(model, p, action_scale=s, paths=2000, dt=0.01, horizon=12.0, seed=3)
     exact = score_policy(p, LinearGaussianPolicy(K, k, phi)).gap_left
     assert abs(g.gap_left - exact) < 4 * g.se
@@ -57,6 +67,8 @@ def test_plain_monte_carlo_of_the_fit_matches_the_exact_chain():
     K, k, phi, s = -0.6, 0.15, 0.05, 1e3
     model = SimpleNamespace(policy=SimpleNamespace(actor=_LinearActor(K, k, phi, s)))
     dt, T = 0.01, 12.0
+    from exploratory.learn.sac import sac_policy_gap
+
     g = sac_policy_gap(model, p, action_scale=s, paths=2000, dt=dt, horizon=T, seed=5)
     from exploratory.learn.env import LQEnv
     from exploratory.learn.sac import linear_gaussian_fit
