@@ -205,6 +205,20 @@ def _limit_share(split: str, setting: str, learner: str, steps: int, tol: float)
     return read
 
 
+def _limit_disagreements(split: str, setting: str, learner: str, steps: int, tol: float):
+    """'k of n': of the runs whose verdict differs from the plug-in's at the run's own noise,
+    those where that plug-in's gap is within a factor of two of the tolerance."""
+
+    def read() -> str:
+        runs = load(f"learning_limit_{split}_{setting}.json")["runs"]
+        sel = [r for r in runs if (r["learner"], r["steps"]) == (learner, steps)]
+        dis = [r for r in sel if (r["worst"] <= tol) != (r["plug_in"] <= tol)]
+        near = [r for r in dis if tol / 2 <= r["plug_in"] <= 2 * tol]
+        return f"{len(near)} of {len(dis)}"
+
+    return read
+
+
 CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     # the Riccati solver (riccati_scale.json)
     "carex19-error": (_carex(19, "error"), sci(1)),
