@@ -196,9 +196,10 @@ def _limit_share(split: str, setting: str, learner: str, steps: int, tol: float)
     """'share (limit L)' of one row of the limit benchmark's summary."""
 
     def read() -> str:
+        want = (setting, learner, steps, tol)
         (r,) = [
             r for r in _limit_rows(split)
-            if (r["setting"], r["learner"], r["steps"], r["tolerance"]) == (setting, learner, steps, tol)
+            if (r["setting"], r["learner"], r["steps"], r["tolerance"]) == want
         ]  # fmt: skip
         return f"{100 * r['share']:.1f} % (limit {100 * r['limit']:.1f} %)"
 
@@ -215,6 +216,42 @@ def _limit_disagreements(split: str, setting: str, learner: str, steps: int, tol
         dis = [r for r in sel if (r["worst"] <= tol) != (r["plug_in"] <= tol)]
         near = [r for r in dis if tol / 2 <= r["plug_in"] <= 2 * tol]
         return f"{len(near)} of {len(dis)}"
+
+    return read
+
+
+def _limit_problems_over(split: str, setting: str, learner: str, steps: int, tol: float):
+    """'k of n': the problems on which the learner's median worst gap exceeds the tolerance."""
+
+    def read() -> str:
+        runs = load(f"learning_limit_{split}_{setting}.json")["runs"]
+        by: dict[int, list[float]] = {}
+        for r in runs:
+            if (r["learner"], r["steps"]) == (learner, steps):
+                by.setdefault(r["problem"], []).append(r["worst"])
+        over = sum(sorted(v)[len(v) // 2] > tol for v in by.values())  # the upper median
+        return f"{over} of {len(by)}"
+
+    return read
+
+
+_SETTING_NAMES = {"scalar": "scalar discounted", "matrix": "matrix discounted",
+                  "finite": "finite horizon", "ergodic": "ergodic"}  # fmt: skip
+
+
+def _limit_where(split: str) -> Callable[[], str]:
+    """Per setting, the learners at the limit at every budget and tolerance of the split
+    (the 'true noise' reference excluded: it is not a learner)."""
+
+    def read() -> str:
+        rows = [r for r in _limit_rows(split) if "true noise" not in r["learner"]]
+        parts = []
+        for s in LIMIT_SETTINGS:
+            mine = [r for r in rows if r["setting"] == s]
+            names = list(dict.fromkeys(r["learner"] for r in mine))
+            at = [n for n in names if all(r["at_limit"] for r in mine if r["learner"] == n)]
+            parts.append(f"{_SETTING_NAMES[s]}: {', '.join(at) if at else 'none'}")
+        return "; ".join(parts)
 
     return read
 
@@ -264,6 +301,26 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
                                        and abs(r["mean"] - 1.4) <= 0.02), str),
     "emv-heldout-wz-diverged": (share(_emv_rows("emv", "heldout"), lambda r: True,
                                       lambda r: r["status"] != "ok"), str),
+    # learning against the information limit, held out (learning_limit_limit_*.json)
+    "limit-table": (_limit_table("limit"), str),
+    "limit-where": (_limit_where("limit"), str),
+    "limit-ergodic-medians": (_limit_medians("limit", "ergodic", "q-learning"), str),
+    "limit-scalar-near": (_limit_disagreements("limit", "scalar", "q-learning", 10000, 0.01), str),
+    "limit-scalar-q-50k": (_limit_share("limit", "scalar", "q-learning", 50000, 0.01), str),
+    "limit-ergodic-q-50k": (_limit_share("limit", "ergodic", "q-learning", 50000, 0.01), str),
+    "limit-matrix-q-50k": (_limit_share("limit", "matrix", "q-learning", 50000, 0.01), str),
+    "limit-finite-plug-50k": (_limit_share("limit", "finite", "plug-in", 50000, 0.01), str),
+    "limit-matrix-q-02": (_limit_share("limit", "matrix", "q-learning", 50000, 0.002), str),
+    "limit-matrix-plug-02": (_limit_share("limit", "matrix", "plug-in", 50000, 0.002), str),
+    "limit-matrix-truenoise-1": (_limit_share("limit", "matrix", "plug-in, true noise", 50000,
+                                              0.01), str),
+    "limit-matrix-truenoise-02": (_limit_share("limit", "matrix", "plug-in, true noise", 50000,
+                                               0.002), str),
+    "limit-finite-q-50k": (_limit_share("limit", "finite", "q-learning", 50000, 0.01), str),
+    "limit-finite-q-over": (_limit_problems_over("limit", "finite", "q-learning", 50000, 0.01),
+                            str),
+    "limit-finite-plug-over": (_limit_problems_over("limit", "finite", "plug-in", 50000, 0.01),
+                               str),
 }  # fmt: skip
 
 
