@@ -301,6 +301,8 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
                                        and abs(r["mean"] - 1.4) <= 0.02), str),
     "emv-heldout-wz-diverged": (share(_emv_rows("emv", "heldout"), lambda r: True,
                                       lambda r: r["status"] != "ok"), str),
+    # the test suite's wall time (suite_time.json)
+    "suite-seconds": (key("suite_time.json", "suite_seconds"), lambda v: f"{v} s"),
     # learning against the information limit, held out (learning_limit_limit_*.json)
     "limit-table": (_limit_table("limit"), str),
     "limit-where": (_limit_where("limit"), str),
