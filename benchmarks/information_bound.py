@@ -49,7 +49,8 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.stats import norm
+
+from exploratory.learn.limit import success_mass
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _streams import run_seed  # noqa: E402
@@ -122,25 +123,6 @@ class Scorer:
             gaps += [(v - float(ev.value(x))) / (v - v0) for x, (v, v0) in zip((-1.0, 1.0), at)]
             out[i] = max(gaps)
         return out
-
-
-def success_mass(z: np.ndarray, g: np.ndarray, tol: float, centre: float = 0.0) -> float:
-    """The N(centre, 1) mass of {z : g(z) <= tol}, g linear between the grid points (the
-    crossings interpolated, so that the mass is continuous in the policy)."""
-    h = np.where(np.isfinite(g), g - tol, 1.0)
-    mass = 0.0
-    for i in range(len(z) - 1):
-        lo, hi, hl, hh = z[i], z[i + 1], h[i], h[i + 1]
-        if hl <= 0 and hh <= 0:
-            a, b = lo, hi
-        elif hl <= 0 < hh:
-            a, b = lo, lo + (hi - lo) * hl / (hl - hh)
-        elif hh <= 0 < hl:
-            a, b = hi - (hi - lo) * hh / (hh - hl), hi
-        else:
-            continue
-        mass += norm.cdf(b - centre) - norm.cdf(a - centre)
-    return float(mass)
 
 
 def _policy(v: np.ndarray):

@@ -131,9 +131,10 @@ def log_likelihood_shift(
     return loglik(q) - loglik(problem)
 
 
-def success_mass(z: np.ndarray, g: np.ndarray, tol: float) -> float:
-    """The N(0, 1) mass of {z : g(z) <= tol}, g linear between the grid points ``z`` (the
-    crossings interpolated); inf or nan counts as a failure."""
+def success_mass(z: np.ndarray, g: np.ndarray, tol: float, centre: float = 0.0) -> float:
+    """The N(centre, 1) mass of {z : g(z) <= tol}, g linear between the grid points ``z`` (the
+    crossings interpolated, so that the mass is continuous in g); inf or nan counts as a
+    failure."""
     h = np.where(np.isfinite(g), g - tol, 1.0)
     mass = 0.0
     for i in range(len(z) - 1):
@@ -146,7 +147,7 @@ def success_mass(z: np.ndarray, g: np.ndarray, tol: float) -> float:
             a, b = hi - (hi - lo) * hh / (hh - hl), hi
         else:
             continue
-        mass += norm.cdf(b) - norm.cdf(a)
+        mass += norm.cdf(b - centre) - norm.cdf(a - centre)
     return float(mass)
 
 
