@@ -185,13 +185,15 @@ def _pct(v: float) -> str:
 
 def markdown(res: dict) -> str:
     m = res["machine"]
+    only = tuple(res["settings"]) != SETTINGS
+    flag = f" --settings {','.join(res['settings'])}" if only else ""
     lines = [
         f"# The learners against the information limit: split `{res['split']}`",
         "",
-        f"Command: `python benchmarks/learning_limit.py --split {res['split']}`. Split fixed at "
-        f"commit `{res['split_commit']}` (benchmarks/limit_splits.py); {res['status']}. Code "
-        f"`{res['code_commit']}`. Machine: {m['platform']}, {m['cpus']} CPUs, numpy "
-        f"{m['numpy']}, {m['date']}. Wall time {res['seconds']:.0f} s.",
+        f"Command: `python benchmarks/learning_limit.py --split {res['split']}{flag}`. Split "
+        f"fixed at commit `{res['split_commit']}` (benchmarks/limit_splits.py); "
+        f"{res['status']}. Code `{res['code_commit']}`. Machine: {m['platform']}, "
+        f"{m['cpus']} CPUs, numpy {m['numpy']}, {m['date']}. Wall time {res['seconds']:.0f} s.",
         "",
         "A run succeeds within a tolerance when the worst of its exact gaps (the gap left over "
         "X0 ~ U(-2, 2), the gaps at x0 = -1 and +1) is within it. The limit is the efficient "
