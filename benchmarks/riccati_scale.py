@@ -29,17 +29,24 @@ import scipy
 import scipy.linalg as sla
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
-from test_riccati_scale import (  # noqa: E402  (the tests' own problems and measure)
-    _balanced_residual,
-    _random,
-    _real_cases,
-)
+from test_riccati_scale import _random, _real_cases  # noqa: E402  (the tests' own problems)
 
 from exploratory import LinearGaussianPolicy, LQProblem, NotSolvableError, evaluate_policy  # noqa: E402
-from exploratory.lq.riccati import solve_stochastic_are  # noqa: E402
+from exploratory.lq.riccati import (  # noqa: E402
+    balancing,
+    relative_residual,
+    solve_stochastic_are,
+)
 
 RESULTS = Path(__file__).parent / "results"
 RHO = 1e-10
+
+
+def _balanced_residual(K2, a, b, C, D, q, R, r) -> float:
+    """The relative residual of K2 in the coordinates x = diag(s) y that balance a."""
+    s = balancing(a, C)
+    T, Ti = np.diag(s), np.diag(1 / s)
+    return relative_residual(T @ K2 @ T, Ti @ a @ T, Ti @ b, C, D, T @ q @ T, R, r, RHO)
 
 
 def _timed(f, *args):

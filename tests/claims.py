@@ -63,6 +63,20 @@ def _carex(case: int, field: str) -> Callable[[], Any]:
     return lambda: next(r for r in load("riccati_scale.json")["carex"] if r["case"] == case)[field]
 
 
+def _carex_worst() -> float:
+    """The largest distance to SciPy's X over the cases SciPy solves accurately (not flagged
+    by its own test) that have a closed-loop margin (not case 13)."""
+    rows = load("riccati_scale.json")["carex"]
+    return max(r["error"] for r in rows
+               if not r["scipy_known_failure"] and r["scipy_abscissa"] < -1e-10)  # fmt: skip
+
+
+def _riccati_times() -> tuple[float, float, float]:
+    data = load("riccati_scale.json")
+    by_n = {r["n"]: r["noise_s"] for r in data["scale"]}
+    return by_n[100], by_n[400], data["slope_noise"]
+
+
 def _hjb_worst() -> float:
     worst = 0.0
     for split in ("train", "test", "confirm", "confirm2", "confirm3", "confirm4", "hjb-dev"):
@@ -361,6 +375,11 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "carex19-error": (_carex(19, "error"), sci(1)),
     "carex19-residual": (_carex(19, "ours_residual"), sci(1)),
     "carex19-scipy-residual": (_carex(19, "scipy_residual"), fixed(2)),
+    "carex19-seconds": (lambda: (_carex(19, "ours_s")(), _carex(19, "scipy_s")()),
+                        lambda v: f"{v[0]:.1f} s (SciPy {v[1]:.1f} s)"),
+    "carex-worst-error": (_carex_worst, lambda v: f"{v:.1e}"),
+    "riccati-noise-times": (_riccati_times, lambda v: (
+        f"{v[0]:.1f} s at n = 100 and {v[1]:.0f} s at n = 400 (slope {v[2]:.1f})")),
     # Monte Carlo throughput (mc_throughput.json)
     "mc-rate-2-threads": (key("mc_throughput.json", "rates_Mps", "ours, plain, 2 threads"),
                           lambda v: f"{v:.0f} M"),

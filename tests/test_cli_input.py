@@ -172,9 +172,13 @@ def test_runaway_paths_stop_on_ctrl_c_with_bounded_memory(tmp_path):
     code = (
         "import resource, signal, sys\n"
         "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "import contextlib, io\n"
         "from exploratory.cli import main\n"
-        "rc = main(['simulate', '--config', sys.argv[1], '--x0', '1', '--paths', '1e12',"
-        " '--threads', '1', '--json'])\n"
+        "args = ['simulate', '--config', sys.argv[1], '--x0', '1', '--threads', '1', '--json']\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main([*args, '--paths', '1000'])  # the kernel compiled (or loaded) first\n"
+        "print('ready', file=sys.stderr, flush=True)\n"
+        "rc = main([*args, '--paths', '1e12'])\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc, file=sys.stderr)\n"
     )
     proc = subprocess.Popen(
@@ -183,7 +187,8 @@ def test_runaway_paths_stop_on_ctrl_c_with_bounded_memory(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(6)
+    assert proc.stderr.readline().strip() == "ready"
+    time.sleep(1)
     proc.send_signal(2)  # SIGINT
     out, err = proc.communicate(timeout=60)
     rss_kb, rc = (int(v) for v in err.split()[-2:])

@@ -4,8 +4,6 @@ small Kronecker reference kept here as the independent check of the O(n^3) solve
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -15,7 +13,6 @@ from exploratory.lq.riccati import (
     balancing,
     generalised_lyapunov,
     ms_growth_rate,
-    relative_residual,
     solve_stochastic_are,
 )
 
@@ -83,52 +80,48 @@ def _scipy(a, b, q, r):
     return X, float(np.max(np.linalg.eigvals(a + b @ K).real))
 
 
-def _balanced_residual(K2, a, b, C, D, q, R, r) -> float:
-    """The relative residual of K2 in the coordinates x = diag(s) y that balance a."""
-    s = balancing(a, C)
-    T = np.diag(s)
-    Ti = np.diag(1 / s)
-    return relative_residual(T @ K2 @ T, Ti @ a @ T, Ti @ b, C, D, T @ q @ T, R, r, RHO)
-
-
 @pytest.mark.parametrize("case", _real_cases(), ids=lambda c: f"carex-case-{c[0]}")
 def test_carex_against_scipy(case):
     """Every real case whose stabilising solution has a closed-loop margin (spectral abscissa
-    below -1e-10; case 10 has -3.8e-8) is matched to 1e-6 relative; where SciPy's own residual
-    is poor, ours is smaller, both measured in the same coordinates (the balanced ones: of case
-    19, |A| ~ 6e11, the residual in the given ones is round-off in A'K2 for either). Case 13,
-    at the stability boundary (-5e-13: no strictly stabilising solution to the precision of the
-    data), is skipped, and says so. No case is refused: case 19, which SciPy's own test marks
-    "Bad Residual Accuracy", is solved with a smaller residual than SciPy's. Our solver runs at
-    two BLAS threads, the rounding under which SciPy's balanced CARE (once its start) failed on
-    case 19; SciPy's reference at the process's own."""
+    below -1e-10; case 10 has -3.8e-8) is matched to SciPy's to 1e-6 relative. The cases that
+    SciPy's own test flags "Bad Residual Accuracy" (6, 11, 16, 18, 19) are checked instead by
+    their CARE residual, formed here from the equation (not the solver's own measure), in the
+    coordinates that balance A (of case 19, |A| ~ 6e11: in the given ones the residual of any
+    K2 is round-off in A'K2), below 1e-8 relative, with a stable closed loop; the benchmark
+    (benchmarks/riccati_scale.py) compares those residuals with SciPy's. Case 13, at the
+    stability boundary (-5e-13: no strictly stabilising solution to the precision of the
+    data), is skipped, and says so. No case is refused (the benchmark runs them at the
+    machine's BLAS threads, the suite at one per worker)."""
     _check_carex(case)
 
 
-def _blas_threads(k: int):
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # the learn extra is not installed: the process's own threads
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=k, user_api="blas")
+def _care_residual(K2, a, b, q, r) -> float:
+    """|A_rho'X + XA_rho - XBN^-1B'X + M| / the largest term, X = -K2, A_rho = A - rho/2, in the
+    coordinates x = diag(s) y that balance a: the noise-free CARE written out here."""
+    s = balancing(a, np.zeros((1, *a.shape)))
+    T, Ti = np.diag(s), np.diag(1 / s)
+    X, A, B, M = -(T @ K2 @ T), Ti @ a @ T - RHO / 2 * np.eye(len(a)), Ti @ b, T @ q @ T
+    lin, quad = A.T @ X + X @ A, (X @ B) @ np.linalg.solve(r, B.T @ X)
+    scale = max(np.max(np.abs(lin)), np.max(np.abs(quad)), np.max(np.abs(M)))
+    return float(np.max(np.abs(lin - quad + M)) / scale)
 
 
 def _check_carex(case) -> None:
-    i, a, b, q, r, _ = case
+    i, a, b, q, r, flagged = case
+    C, D, R = _noise_free(a, b)
+    if flagged:  # SciPy's own test: "Bad Residual Accuracy"
+        sol = solve_stochastic_are(a, b, C, D, q, R, r, RHO)  # a refusal is a failure
+        K = np.linalg.solve(r, b.T @ sol.K2)  # the CARE's gain -N^-1 B'X, formed here
+        assert _care_residual(sol.K2, a, b, q, r) < 1e-8
+        assert np.max(np.linalg.eigvals(a + b @ K).real) < 0
+        return
     X, abscissa = _scipy(a, b, q, r)
     if X is None:
         pytest.skip(f"case {i}: SciPy finds no solution")
     if abscissa > -1e-10:
         pytest.skip(f"case {i}: SciPy's closed loop is at the boundary ({abscissa:.1e})")
-    C, D, R = _noise_free(a, b)
-    with _blas_threads(2):
-        sol = solve_stochastic_are(a, b, C, D, q, R, r, RHO)  # a refusal is a failure
-    theirs = _balanced_residual(-X, a, b, C, D, q, R, r)
-    if theirs > 1e-8:  # SciPy's answer is poor: compare residuals instead
-        assert _balanced_residual(sol.K2, a, b, C, D, q, R, r) < theirs
-        assert sol.closed_loop_rate < 0
-    else:
-        assert np.max(np.abs(-sol.K2 - X)) <= 1e-6 * max(1.0, np.max(np.abs(X)))
+    sol = solve_stochastic_are(a, b, C, D, q, R, r, RHO)  # a refusal is a failure
+    assert np.max(np.abs(-sol.K2 - X)) <= 1e-6 * max(1.0, np.max(np.abs(X)))
 
 
 def test_ill_conditioned_N_at_tiny_rho_is_solved():
