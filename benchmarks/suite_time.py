@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import code_commit, machine, save  # noqa: E402
+from _machine import machine, save  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -43,6 +43,8 @@ def run_ci(commit: str | None = None) -> dict:
             ["bash", str(clone / ".ci" / "run")], capture_output=True, text=True, check=False
         )
         total = time.perf_counter() - t0
+        rev = ["git", "-C", str(clone), "rev-parse", "--short=7", "HEAD"]
+        head = subprocess.run(rev, capture_output=True, text=True, check=True).stdout.strip()
     text = out.stdout + out.stderr
     if out.returncode != 0:
         sys.exit(f"error: .ci/run failed (exit {out.returncode}):\n{text[-3000:]}")
@@ -51,6 +53,7 @@ def run_ci(commit: str | None = None) -> dict:
     if suite is None or counts is None:
         sys.exit(f"error: .ci/run printed no suite time or counts:\n{text[-3000:]}")
     return {
+        "commit": head,
         "suite_seconds": int(suite.group(1)),
         "ci_seconds": round(total),
         "passed": int(counts.group(1)),
@@ -65,8 +68,11 @@ def main() -> None:
     ap.add_argument("--baseline", default=None, help="a commit to time in the same session")
     args = ap.parse_args()
     base = run_ci(args.baseline) if args.baseline else None
-    res = {"code_commit": code_commit(), **run_ci(), "machine": machine()}
+    head = run_ci()
+    # the clone's commit: the committed HEAD is what ran, whatever the working tree holds
+    res = {"code_commit": head.pop("commit"), **head, "machine": machine()}
     if base is not None:
+        base.pop("commit")
         res["baseline"] = {"commit": args.baseline, **base}
         res["ratio"] = round(res["suite_seconds"] / base["suite_seconds"], 3)
     md = "\n".join(
