@@ -1,7 +1,9 @@
 """The published experiments, reproduced under their own protocols (``docs/reproductions.md``).
 
 Run:  python benchmarks/reproduce.py [--experiments 10] [--repeats 100] [--workers 2]
-Writes benchmarks/results/reproduce.{json,md}.
+          [--names NAME,NAME --tag TAG]
+Writes benchmarks/results/reproduce.{json,md}, or with ``--names`` only those experiments, to
+benchmarks/results/reproduce_TAG.{json,md}.
 
 For each experiment of ``exploratory reproduce`` and each named variant of what its paper
 leaves open, the task ``run_reproduce`` with ``--experiments`` runs per cell, each on its own
@@ -14,6 +16,11 @@ stream. Wang & Zhou (2020), Table 1, is run twice:
 
 Jia & Zhou (2022), §5.2, the ergodic LQ example, is run with ``--repeats`` trajectories to
 T = 10^6 (the paper's 100 by default), under the paper's settings.
+
+Jia & Zhou (2022), Tables 1-3 (Wang & Zhou's algorithm under their 20-year protocol, their
+offline Algorithm 4 and online Algorithm 5) are run with ``--experiments`` experiments per
+market, each a 20-year sample of its own and the table's algorithm trained on it, judged by
+the learned policy's mean, as the tables' variances indicate (``docs/reproductions.md``).
 
 Nothing is tuned: every other setting is the paper's.
 """
@@ -36,6 +43,9 @@ VARIANTS = {
         "paper": {"init": "zeros", "sign": "paper", "clip": None},
         "public": {"init": "phi2=0.01", "sign": "estimated", "clip": 10.0},
     },
+    "jia-zhou-2022-table1": {"paper": {}},
+    "jia-zhou-2022-table2": {"paper": {}},
+    "jia-zhou-2022-table3": {"paper": {}},
     "jia-zhou-2022-ergodic": {"paper": {}},
 }
 
@@ -48,7 +58,7 @@ def markdown(res: dict) -> str:
         "# Published experiments, reproduced",
         "",
         f"Command: `python benchmarks/reproduce.py --experiments {res['experiments']} --repeats "
-        f"{res['repeats']}`. Code "
+        f"{res['repeats']}{res.get('selection', '')}`. Code "
         f"`{res['code_commit']}`. Machine: {m['platform']}, {m['cpus']} CPUs, numpy "
         f"{m['numpy']}, {m['date']}. Wall time {res['seconds']:.0f} s.",
         "",
@@ -97,11 +107,17 @@ def main() -> None:
     ap.add_argument("--experiments", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=100, help="the ergodic experiment's")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--names", default=None, help="only these experiments, comma-separated")
+    ap.add_argument("--tag", default=None, help="with --names: the results file's suffix")
     args = ap.parse_args()
+    names = list(EXPERIMENTS) if args.names is None else args.names.split(",")
+    unknown = sorted(set(names) - set(EXPERIMENTS))
+    if unknown or (args.names is None) != (args.tag is None):
+        sys.exit(f"error: --names and --tag go together; unknown names: {unknown}")
     t0 = time.perf_counter()
     runs = []
     with ProcessPoolExecutor(args.workers) as ex:
-        for name in EXPERIMENTS:
+        for name in names:
             for variant, opts in VARIANTS[name].items():
                 k = args.repeats if name == "jia-zhou-2022-ergodic" else args.experiments
                 spec = ReproduceSpec(name=name, experiments=k, **opts)
@@ -112,9 +128,11 @@ def main() -> None:
     res = {
         "code_commit": code_commit(), "machine": machine(), "experiments": args.experiments,
         "repeats": args.repeats,
+        "selection": "" if args.tag is None else f" --names {args.names} --tag {args.tag}",
         "seconds": time.perf_counter() - t0, "runs": runs,
     }  # fmt: skip
-    save(RESULTS / "reproduce", res, markdown(res))
+    save(RESULTS / ("reproduce" if args.tag is None else f"reproduce_{args.tag}"), res,
+         markdown(res))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -166,20 +166,28 @@ def test_no_latex_labels_or_issue_numbers_in_messages():
 def test_runaway_paths_stop_on_ctrl_c_with_bounded_memory(tmp_path):
     """--paths 1e12: memory stays O(block size x threads); SIGINT ends it with the paths done.
     The child restores Python's SIGINT handler first: a process started in the background of
-    a shell without job control inherits SIGINT ignored, and then no Ctrl-C reaches it."""
+    a shell without job control inherits SIGINT ignored, and then no Ctrl-C reaches it. The
+    peak is the child's own (VmHWM): Linux keeps the parent's high-water mark in ru_maxrss
+    across exec, so a test worker's earlier allocations had shown up as the child's."""
     cfg = tmp_path / "p.json"
     cfg.write_text(json.dumps(DEMO))
     code = (
         "import resource, signal, sys\n"
         "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
-        "import contextlib, io\n"
+        "import contextlib, io, pathlib\n"
+        "def peak():  # this process's peak RSS (KB); ru_maxrss keeps the parent's across exec\n"
+        "    status = pathlib.Path('/proc/self/status')\n"
+        "    if status.exists():\n"
+        "        return int(next(l for l in status.read_text().splitlines()\n"
+        "                        if l.startswith('VmHWM')).split()[1])\n"
+        "    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
         "from exploratory.cli import main\n"
         "args = ['simulate', '--config', sys.argv[1], '--x0', '1', '--threads', '1', '--json']\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
         "    main([*args, '--paths', '1000'])  # the kernel compiled (or loaded) first\n"
         "print('ready', file=sys.stderr, flush=True)\n"
         "rc = main([*args, '--paths', '1e12'])\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc, file=sys.stderr)\n"
+        "print(peak(), rc, file=sys.stderr)\n"
     )
     proc = subprocess.Popen(
         [sys.executable, "-c", code, str(cfg)],

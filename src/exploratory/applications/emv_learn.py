@@ -149,22 +149,38 @@ def episode_weights(episodes: int, half_life: float | None) -> np.ndarray:
 
 
 def terminal_moments(
-    problem: EMVProblem, market: Market, gain: float, w: float, dt: float = 1 / 252
+    problem: EMVProblem,
+    market: Market,
+    gain: float,
+    w: float,
+    dt: float = 1 / 252,
+    variances: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """The exact (E[x_T], Var(x_T)) of u = gain (x - w) in the GBM ``market`` on the grid of
-    step ``dt`` (module docstring)."""
+    step ``dt`` (module docstring). With ``variances`` v_0..v_{K-1}, of the Gaussian policy
+    N(gain (x - w), v_k) played by sampling: its independent noise e_k adds e_k R_k to step k,
+    so E[Y_{k+1}^2] = f2 E[Y_k^2] + v_k E[R^2] and Var(x_T) gains E[R^2] sum_k v_k f2^{K-1-k}
+    (f2 = 1 + 2 gain E[R] + gain^2 E[R^2]); the mean is unchanged."""
     K = steps_of(problem, dt)
-    m1, _ = market.step_moments(dt)
+    m1, m2 = market.step_moments(dt)
     e = (market.mu - market.r) * dt
     var_r = math.exp(2 * e) * math.expm1(market.sigma**2 * dt)  # Var(R), without cancellation
     f1 = 1.0 + gain * m1
     y0 = problem.x0 - w
     mean_y = y0 * f1**K
+    if variances is None:
+        extra = 0.0
+    else:
+        v = np.asarray(variances, dtype=float)
+        if v.shape != (K,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ParameterError("variances", f"must be {K} finite values >= 0", _REF)
+        f2 = 1.0 + 2 * gain * m1 + gain * gain * m2
+        extra = m2 * float(np.sum(v * f2 ** (K - 1 - np.arange(K))))
     if f1 == 0.0:
-        return w, y0**2 * (gain**2 * var_r) ** K
+        return w, y0**2 * (gain**2 * var_r) ** K + extra
     # Var(Y_T) = Y_0^2 (f2^K - f1^{2K}), f2 - f1^2 = gain^2 Var(R) >= 0
     growth = K * math.log1p(gain**2 * var_r / f1**2)
-    return w + mean_y, y0**2 * f1 ** (2 * K) * math.expm1(growth)
+    return w + mean_y, y0**2 * f1 ** (2 * K) * math.expm1(growth) + extra
 
 
 def regime_terminal_moments(

@@ -42,11 +42,20 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.seeds import SeedLike, as_generator
+from ..simulate.kernels import jit
 from .emv import EMVProblem
 from .emv_learn import EMVResult, LinearPortfolio, steps_of
-from .market import Market, RegimeMarket
+from .market import Market, RegimeMarket, check_sample, random_window
 
-__all__ = ["INITS", "SIGNS", "WangZhouState", "emv_algorithm", "wang_zhou_gradients"]
+__all__ = [
+    "INITS",
+    "SIGNS",
+    "WangZhouState",
+    "emv_algorithm",
+    "wang_zhou_gradients",
+    "wang_zhou_resampled",
+    "multiplier_step",
+]
 
 _REF = "Wang & Zhou (2020), Algorithm 1"
 #: The named initial values (theta1, theta2, phi1, phi2) (module docstring).
@@ -195,3 +204,141 @@ def emv_algorithm(
               "w": st.w, "last_terminal_mean": last, "terminal_wealth": tuple(wealth.tolist()),
               "options": {"init": init, "sign": sign, "clip": clip}}  # fmt: skip
     return EMVResult(policy, "emv", episodes, diverged, None, params)
+
+
+@jit
+def multiplier_step(j: int, m: int, w: float, acc: float, alpha: float, z: float):
+    """Step 4 in a loop of iterations j = 1, 2, ...: after every m-th, w <- w - alpha (acc / m
+    - z), acc the sum of their mean terminal wealths, which restarts; returns (w, acc)."""
+    if j % m == 0:
+        return w - alpha * (acc / m - z), 0.0
+    return w, acc
+
+
+@jit
+def _wz_episode(st, w, returns, start, steps, x0, dt, T, lam, s, tab, rng, g):
+    """One episode of pi^phi on returns[start : start + steps] (steps 1-2), adding the loss's
+    gradient (:func:`wang_zhou_gradients`, streamed) to g; st = [theta1, theta2, phi1, phi2],
+    tab[0] = e^{-2 phi2 (T - t_k)} and tab[1] the policy's sd on the grid; returns (the
+    terminal wealth, the episode's sum of u (x' - x))."""
+    th1, th2, ph1, ph2 = st[0], st[1], st[2], st[3]
+    gain = -s * math.sqrt(2 * ph2 / (lam * math.pi)) * math.exp(ph1 - 0.5)
+    x, flow = x0, 0.0
+    V = (x - w) ** 2 * tab[0, 0]
+    dV = -2 * T * (x - w) ** 2 * tab[0, 0]
+    for k in range(steps):
+        t, tn = k * dt, (k + 1) * dt
+        u = gain * (x - w) + tab[1, k] * rng.standard_normal()
+        R = returns[start + k]
+        x += u * R
+        flow += u * u * R
+        Vn = (x - w) ** 2 * tab[0, k + 1] + th2 * tn * tn + th1 * tn
+        dVn = -2 * (T - tn) * (x - w) ** 2 * tab[0, k + 1]
+        err = ((Vn - V) / dt - lam * (ph1 + ph2 * (T - t))) * dt
+        g[0] += err
+        g[1] += err * (tn * tn - t * t) / dt
+        g[2] += -lam * err
+        g[3] += err * ((dVn - dV) / dt - lam * (T - t))
+        V, dV = Vn, dVn
+    return x, flow
+
+
+@jit
+def _wz_resampled(st, w0, sample, steps, x0, dt, T, z, cfg, rng, hist):
+    """The batch loop of :func:`wang_zhou_resampled`; returns (w, the iteration at which the
+    run left the domain, or 0)."""
+    lam, eta, a_w, decay, clip = cfg[0], cfg[1], cfg[2], cfg[3], cfg[4]
+    iterations, batch, m, estimated = int(cfg[5]), int(cfg[6]), int(cfg[7]), cfg[8] > 0
+    windows = sample.size - steps + 1
+    g, tab = np.zeros(4), np.zeros((2, steps + 1))
+    w, acc, sign_sum = w0, 0.0, 0.0
+    for j in range(1, iterations + 1):
+        lr = j ** (-decay)
+        if not (0.0 <= st[3] < 300.0 and abs(st[2]) < 300.0):
+            return w, j
+        s = -1.0 if estimated and sign_sum < 0 else 1.0
+        for k in range(steps + 1):
+            tab[0, k] = math.exp(-2 * st[3] * (T - k * dt))
+            tab[1, k] = math.sqrt(
+                math.exp(2 * st[3] * (T - k * dt) + 2 * st[2] - 1) / (2 * math.pi)
+            )
+        g[:] = 0.0
+        xT = 0.0
+        for _ in range(batch):
+            start = random_window(rng, windows)
+            x, flow = _wz_episode(st, w, sample, start, steps, x0, dt, T, lam, s, tab, rng, g)
+            xT += x
+            sign_sum += flow
+        for i in range(4):
+            step = g[i] / batch
+            if clip > 0:
+                step = min(max(step, -clip), clip)
+            st[i] -= lr * eta * step
+        w, acc = multiplier_step(j, m, w, acc + xT / batch, a_w, z)
+        hist[j - 1, :4] = st
+        hist[j - 1, 4] = w
+        hist[j - 1, 5] = -1.0 if estimated and sign_sum < 0 else 1.0  # the next one's sign
+        if not (math.isfinite(xT) and math.isfinite(w)):
+            return w, j
+    return w, 0
+
+
+def wang_zhou_resampled(
+    problem: EMVProblem,
+    sample: np.ndarray,
+    *,
+    dt: float = 1 / 252,
+    seed: SeedLike = None,
+    iterations: int = 20_000,
+    batch: int = 128,
+    n_average: int = 10,
+    alpha: float = 0.05,
+    eta: float = 0.0005,
+    decay: float = 0.51,
+    sign: str = "estimated",
+    clip: float | None = None,
+) -> EMVResult:
+    """Wang & Zhou's algorithm under Jia & Zhou's 20-year protocol (their 2022 rerun, the
+    paper's Table 1; ``docs/reproductions.md``): on one training ``sample`` of daily discounted
+    returns, each of ``iterations`` iterations draws ``batch`` one-year windows at uniformly
+    random start days, and takes one step of rate eta l(j), l(j) = j^-decay, along the batch's
+    mean gradient of the loss (steps 1-3 of the module docstring); every ``n_average``
+    iterations w <- w - alpha (their mean terminal wealth - z), at a constant rate (the rerun
+    decays the rates of theta and phi only). Jia & Zhou's settings are
+    the defaults (eta_theta = eta_phi = 0.0005, alpha = 0.05, all-zero parameters, w = z);
+    ``problem.lam`` is their gamma. ``sign="estimated"`` by default: under the paper's sign a
+    market with mu < r cannot be learned, yet Jia & Zhou's rerun reports such markets, so their
+    version must have let the gain change sign; the public estimate is the one named here.
+
+    Raises:
+        ParameterError: an unknown ``sign``, a bad ``clip``, or a sample shorter than a year.
+    """
+    if sign not in SIGNS:
+        raise ParameterError("sign", f"must be one of {SIGNS}, got {sign!r}", _REF)
+    if clip is not None and not (math.isfinite(clip) and clip > 0):
+        raise ParameterError("clip", f"must be None or finite and > 0, got {clip!r}", _REF)
+    for name, v in (("iterations", iterations), ("batch", batch), ("n_average", n_average)):
+        if not (isinstance(v, (int, np.integer)) and v >= 1):
+            raise ParameterError(name, f"must be a whole number >= 1, got {v!r}", _REF)
+    steps = steps_of(problem, dt)
+    sample = check_sample(sample, steps, _REF)
+    st = np.zeros(4)
+    hist = np.full((iterations, 6), np.nan)
+    cfg = np.array([problem.lam, eta, alpha, decay, clip or 0.0, iterations, batch, n_average,
+                    1.0 if sign == "estimated" else 0.0])  # fmt: skip
+    w, bad = _wz_resampled(st, problem.z, sample, steps, problem.x0, dt, problem.T, problem.z,
+                           cfg, as_generator(seed), hist)  # fmt: skip
+    diverged = None if bad == 0 else int(bad)
+    last = WangZhouState(*st.tolist(), w=float(w))
+    policy = None
+    if diverged is None and last.in_domain():
+        s = float(hist[-1, 5])
+        policy = LinearPortfolio(s * last.gain("paper", problem.lam), float(w))
+    elif diverged is None:
+        diverged = iterations
+    tau = problem.T - np.arange(steps) * dt
+    variances = np.exp(2 * st[3] * tau + 2 * st[2] - 1) / (2 * math.pi)
+    params = {"theta": (float(st[0]), float(st[1])), "phi": (float(st[2]), float(st[3])),
+              "w": float(w), "path": hist, "variances": variances,
+              "options": {"sign": sign, "clip": clip, "batch": batch}}  # fmt: skip
+    return EMVResult(policy, "emv-resampled", iterations, diverged, None, params)

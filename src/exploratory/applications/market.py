@@ -21,8 +21,17 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.seeds import SeedLike, as_generator
+from ..simulate.kernels import jit
 
-__all__ = ["Market", "RegimeMarket", "MarketPaths", "wealth"]
+__all__ = [
+    "Market",
+    "RegimeMarket",
+    "MarketPaths",
+    "wealth",
+    "training_sample",
+    "check_sample",
+    "random_window",
+]
 
 _REF = "the market simulator (docs/emv.md)"
 
@@ -176,3 +185,26 @@ def wealth(
     for k in range(S):
         x[k + 1] = x[k] + control(k, x[k]) * R[k]
     return x.T
+
+
+def training_sample(market: Market, years: int, dt: float, seed: SeedLike = None) -> np.ndarray:
+    """One sample path of ``years`` years of the market's discounted returns at step ``dt``
+    (a single episode of years / dt steps of :meth:`Market.paths`): the training data of a
+    fixed-sample protocol such as Jia & Zhou's 20 years."""
+    return market.paths(1, int(round(years / dt)), dt, seed=seed).returns[0].copy()
+
+
+def check_sample(sample: np.ndarray, steps: int, ref: str) -> np.ndarray:
+    """The sample as a contiguous float array, or ParameterError: not 1-D, not finite, or
+    shorter than one episode of ``steps``."""
+    out = np.ascontiguousarray(sample, dtype=float)
+    if out.ndim != 1 or out.size < steps or not np.all(np.isfinite(out)):
+        raise ParameterError("sample", f"must be finite returns, at least {steps} of them", ref)
+    return out
+
+
+@jit
+def random_window(rng, windows: int) -> int:
+    """A start day drawn uniformly from the ``windows`` of a sample (compiled with the loops
+    that call it)."""
+    return min(int(rng.random() * windows), windows - 1)

@@ -330,10 +330,14 @@ def reproduce_text(report: Any) -> str:
         return _ergodic_reproduction_text(report)
     out = report.to_dict()
     pr = out["protocol"]
+    if "episodes" in pr:  # Wang & Zhou's own protocol
+        how = (f"{pr['episodes']} episodes, {pr['statistics']}; init {pr['init']}, sign "
+               f"{pr['sign']}, clip {pr['clip']}")  # fmt: skip
+    else:
+        how = f"{pr['training']}; {pr['learning_rates']}; {pr['statistics']}"
     lines = [
-        f"{out['name']}: {pr['algorithm']}, {pr['episodes']} episodes, {pr['statistics']}; "
-        f"init {pr['init']}, sign {pr['sign']}, clip {pr['clip']}; {pr['experiments']} "
-        f"experiment(s) per cell, seed {pr['seed']}",
+        f"{out['name']}: {pr['algorithm']}, {how}; {pr['experiments']} experiment(s) per "
+        f"cell, seed {pr['seed']}",
         "",
         f"{'mu':>6} {'sigma':>6} | {'mean (sd)':>15} {'variance':>9} {'Sharpe (sd)':>15} | "
         f"{'published':>22} | verdict",

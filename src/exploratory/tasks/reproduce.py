@@ -44,13 +44,20 @@ from typing import Any
 import numpy as np
 
 from ..applications.emv import EMVProblem
-from ..applications.emv_wang_zhou import INITS, SIGNS, emv_algorithm
-from ..applications.market import Market
+from ..applications.emv_jia_zhou import (
+    JiaZhouConfig,
+    jia_zhou_offline,
+    jia_zhou_online,
+)
+from ..applications.emv_learn import terminal_moments
+from ..applications.emv_wang_zhou import INITS, SIGNS, emv_algorithm, wang_zhou_resampled
+from ..applications.market import Market, training_sample
 from ..errors import ParameterError
 from ..learn.ac_ergodic import ErgodicACConfig, run
 from ..lq import solve
 from ..model.problem import LQProblem
 from ..options import SEED, count, option, positive, switch, text
+from .published import TABLE1, TABLE2, TABLE3
 
 __all__ = [
     "EXPERIMENTS",
@@ -70,8 +77,18 @@ JIA_ZHOU_ERGODIC = dict(A=-1.0, B=0.0, C=0.0, D=1.0, M=2.0, N=2.0, Q=2.0, R=1.0,
 #: The experiments, by name: their published figures.
 EXPERIMENTS = {
     "wang-zhou-2020-table1": WANG_ZHOU_TABLE1,
+    "jia-zhou-2022-table1": TABLE1,
+    "jia-zhou-2022-table2": TABLE2,
+    "jia-zhou-2022-table3": TABLE3,
     "jia-zhou-2022-ergodic": {"phi_star": (-0.354, -0.708, 0.0354)},
 }
+#: Jia & Zhou's tables: the algorithm each reports.
+_JZ_ALGORITHMS = {
+    "jia-zhou-2022-table1": "Wang & Zhou (2020), Algorithm 1, rerun under the 20-year protocol",
+    "jia-zhou-2022-table2": "Jia & Zhou (2022), Algorithm 4 (offline actor-critic)",
+    "jia-zhou-2022-table3": "Jia & Zhou (2022), Algorithm 5 (online actor-critic)",
+}
+_GAMMA, _DT, _YEARS = 0.1, 1 / 252, 20
 _R, _EPISODES, _LAST = 0.02, 20_000, 2_000
 
 
@@ -90,6 +107,10 @@ class ReproduceSpec:
     init: str = option("zeros", "the initial values (the paper gives none)", choices=tuple(INITS))
     sign: str = option("paper", "the mean gain's sign rule", choices=SIGNS)
     clip: float | None = option(None, "clip each gradient component to [-clip, clip]", positive)
+    play: str = option(
+        "mean", "how a learned mean-variance policy is judged out of sample: its mean, or the "
+        "Gaussian sampled (Jia & Zhou's tables do not say)", choices=("mean", "sampled"),
+    )  # fmt: skip
     seed: int = option(0, "the root of every experiment's stream", SEED)
 
 
@@ -233,11 +254,18 @@ def _experiment(args: tuple) -> dict[str, Any]:
     return {"mean": mean, "variance": var, "sharpe": (mean - p.x0) / math.sqrt(var)}
 
 
-def _verdict(ours: list[dict], published: tuple[float, float, float]) -> dict[str, Any]:
-    """The cell's figures over its experiments and the verdict (module docstring)."""
+def _verdict(
+    ours: list[dict], published: tuple[float, float, float],
+    spread: tuple[float, float, float] | None = None, runs: int = 1,
+) -> dict[str, Any]:  # fmt: skip
+    """The cell's figures over its experiments and the verdict (module docstring). ``spread``:
+    the published standard deviations over the published ``runs`` experiments, where the
+    paper gives them; else the published cell is one run, whose spread is taken as ours."""
     ok = [r for r in ours if "diverged" not in r]
     cell: dict[str, Any] = {"experiments": len(ours), "diverged": len(ours) - len(ok)}
     cell["published"] = dict(zip(("mean", "variance", "sharpe"), published))
+    if spread is not None:
+        cell["published"]["sd"] = dict(zip(("mean", "variance", "sharpe"), spread))
     if cell["diverged"]:
         cell.update(mean=None, variance=None, sharpe=None, verdict="missed (diverged)")
         return cell
@@ -249,7 +277,9 @@ def _verdict(ours: list[dict], published: tuple[float, float, float]) -> dict[st
 
     def within(key: str, tol: float) -> bool:
         sd = cell[f"{key}_sd"] or 0.0
-        return abs(cell[key] - cell["published"][key]) <= max(tol, 2.5 * sd * math.sqrt(1 + 1 / k))
+        theirs = sd**2 if spread is None else cell["published"]["sd"][key] ** 2 / runs
+        combined = math.sqrt(sd**2 / k + theirs)
+        return abs(cell[key] - cell["published"][key]) <= max(tol, 2.5 * combined)
 
     mean_ok = within("mean", 0.03)
     sharpe_ok = within("sharpe", max(0.1 * abs(published[2]), 0.05))
@@ -286,8 +316,74 @@ def _run_table1(spec: ReproduceSpec, progress: Any, workers: Any, t0: float) -> 
     return ReproduceReport(spec.name, protocol, out, time.perf_counter() - t0)
 
 
+def _jz_experiment(args: tuple) -> dict[str, Any]:
+    """One experiment of a Jia & Zhou table: a 20-year sample, the table's algorithm trained on
+    it, the learned policy's exact out-of-sample moments."""
+    name, mu, sigma, streams, iterations, play = args
+    p = EMVProblem(mu=mu, sigma=sigma, r=_R, lam=_GAMMA)
+    market = Market(mu, sigma, _R)
+    sample = training_sample(market, _YEARS, _DT, seed=streams[0])
+    if name == "jia-zhou-2022-table1":
+        res = wang_zhou_resampled(p, sample, seed=streams[1], iterations=iterations)
+    elif name == "jia-zhou-2022-table2":
+        cfg = JiaZhouConfig(iterations=iterations)
+        res = jia_zhou_offline(p, sample, seed=streams[1], config=cfg)
+    else:
+        res = jia_zhou_online(p, sample, seed=streams[1])
+    if res.diverged is not None:
+        return {"diverged": res.diverged}
+    v = res.parameters["variances"] if play == "sampled" else None
+    mean, var = terminal_moments(p, market, res.policy.gain, res.policy.w, _DT, v)
+    return {"mean": mean, "variance": var, "sharpe": (mean - p.x0) / math.sqrt(var),
+            "gain": res.policy.gain, "w": res.policy.w}  # fmt: skip
+
+
+def _run_jz_table(spec: ReproduceSpec, progress: Any, workers: Any, t0: float) -> ReproduceReport:
+    """One of Jia & Zhou's Tables 1-3 (module docstring)."""
+    published = EXPERIMENTS[spec.name]
+    cells = parse_cells(spec.cells, published)
+    k = 1 if spec.quick else (spec.experiments or 100)
+    iterations = 500 if spec.quick else 20_000
+    index = {c: i for i, c in enumerate(published)}
+    table = int(spec.name[-1])
+    jobs = []
+    for mu, sigma in cells:
+        for e in range(k):
+            root = [spec.seed, index[(mu, sigma)], e]  # the sample's stream: the same per table
+            streams = (np.random.SeedSequence([*root, 0]), np.random.SeedSequence([*root, table]))
+            jobs.append((spec.name, mu, sigma, streams, iterations, spec.play))
+    runs = _runs(_jz_experiment, jobs, workers, progress)
+    out = []
+    for j, (mu, sigma) in enumerate(cells):
+        pub = published[(mu, sigma)]
+        means, sds = tuple(v[0] for v in pub), tuple(v[1] for v in pub)
+        out.append({"mu": mu, "sigma": sigma,
+                    **_verdict(runs[j * k : (j + 1) * k], means, sds, 100)})  # fmt: skip
+    online = spec.name.endswith("table3")
+    protocol = {
+        "algorithm": _JZ_ALGORITHMS[spec.name], "x0": 1.0, "z": 1.4, "T": 1.0, "dt": _DT,
+        "gamma": _GAMMA, "r": _R, "sample_years": _YEARS,
+        "training": ("one pass, a year per episode, an update per step, m = 1" if online else
+                     f"{iterations} iterations of 128 one-year windows at random start days, "
+                     "m = 10"),
+        "learning_rates": ("alpha_w 0.05, alpha_theta = alpha_phi = 0.0005" if table == 1 else
+                           "alpha_w 0.05, alpha_theta = alpha_phi = 0.1") + ", decaying j^-0.51",
+        "start": "all zero, w = z", "statistics": f"out of sample, exact, the policy's {spec.play}",
+        "experiments": k, "seed": spec.seed,
+    }  # fmt: skip
+    if table == 1:
+        protocol["sign"] = "estimated (the public sign rule)"
+    return ReproduceReport(spec.name, protocol, out, time.perf_counter() - t0)
+
+
 #: The experiments' runners, by name.
-_RUNNERS = {"wang-zhou-2020-table1": _run_table1, "jia-zhou-2022-ergodic": _run_ergodic}
+_RUNNERS = {
+    "wang-zhou-2020-table1": _run_table1,
+    "jia-zhou-2022-table1": _run_jz_table,
+    "jia-zhou-2022-table2": _run_jz_table,
+    "jia-zhou-2022-table3": _run_jz_table,
+    "jia-zhou-2022-ergodic": _run_ergodic,
+}
 
 
 def run_reproduce(
