@@ -73,10 +73,33 @@ def markdown(res: dict) -> str:
                 f"| {run['name']} | {run['variant']} | {c['mu']:g}, {c['sigma']:g} | {mean} | "
                 f"{var or '–'} | {sharpe or '–'} | {pub} | {c['verdict']} |"
             )
+    lines += _beside_lines(res["runs"])
     for run in res["runs"]:
         if "phi" in run:
             lines += _ergodic_lines(run)
     return "\n".join(lines) + "\n"
+
+
+def _beside_lines(runs: list[dict]) -> list[str]:
+    """Jia & Zhou's markets: the tables' Sharpe ratios beside the plug-in on the same samples,
+    the 20-year sample's limit and the omniscient optimum (each cell's ``beside``)."""
+    tables = {r["name"]: r for r in runs if r["name"].startswith("jia-zhou-2022-table")}
+    if not tables:
+        return []
+    first = next(iter(tables.values()))
+    head = " | ".join(f"{n[-6:]} Sharpe (ours)" for n in tables)
+    out = ["", "## Ours beside theirs: the same 20-year samples (exact, the policies' means)", "",
+           f"| mu, sigma | {head} | plug-in mean / variance / Sharpe | limit Sharpe (20 years) "
+           "| omniscient Sharpe |", "|---" * (4 + len(tables)) + "|"]  # fmt: skip
+    for i, c in enumerate(first["cells"]):
+        b = c["beside"]
+        ours = " | ".join("–" if t["cells"][i]["sharpe"] is None else
+                          f"{t['cells'][i]['sharpe']:.3g}" for t in tables.values())  # fmt: skip
+        pl = b["plug_in"]
+        out.append(f"| {c['mu']:g}, {c['sigma']:g} | {ours} | {pl['mean']:.3f} / "
+                   f"{pl['variance']:.3g} / {pl['sharpe']:.3g} | {b['limit_sharpe']:.3g} | "
+                   f"{b['omniscient']['sharpe']:.3g} |")  # fmt: skip
+    return out
 
 
 def _ergodic_lines(run: dict) -> list[str]:

@@ -42,6 +42,8 @@ __all__ = [
     "steps_of",
     "OutOfSample",
     "plug_in_portfolio",
+    "plug_in_from_sample",
+    "sample_limit_sharpe",
     "out_of_sample",
     "terminal_moments",
     "regime_terminal_moments",
@@ -120,8 +122,20 @@ def plug_in_portfolio(
     half_life}, E the number of episodes: the practitioner's answer to a drifting market."""
     steps = steps_of(problem, dt)
     paths = market.paths(episodes, steps, dt, seed=seed)
-    logret = np.log1p(paths.returns)
-    wt = episode_weights(episodes, half_life)[:, None] * np.ones_like(logret)
+    wt = episode_weights(episodes, half_life)[:, None] * np.ones(paths.returns.shape)
+    return _plug_in(problem, paths.returns, wt, dt, episodes)
+
+
+def plug_in_from_sample(problem: EMVProblem, sample: np.ndarray, dt: float = 1 / 252) -> EMVResult:
+    """The plug-in baseline (module docstring) from one sample of discounted returns, as under
+    a fixed-sample protocol (Jia & Zhou's 20 years); ``episodes`` counts the sample's years."""
+    sample = np.asarray(sample, dtype=float)
+    return _plug_in(problem, sample, np.ones(sample.shape), dt, sample.size * dt / problem.T)
+
+
+def _plug_in(problem: EMVProblem, returns: np.ndarray, wt: np.ndarray, dt: float, episodes):
+    """The estimates from weighted log-returns, and the classical optimum of the estimate."""
+    logret = np.log1p(returns)
     mean = float(np.average(logret, weights=wt))
     var = float(np.average((logret - mean) ** 2, weights=wt)) / dt
     excess = mean / dt + 0.5 * var
@@ -136,7 +150,26 @@ def plug_in_portfolio(
     )
     policy = LinearPortfolio(-est.sharpe / est.sigma, multiplier(est))
     params = {"mu": est.mu, "sigma": est.sigma}
-    return EMVResult(policy, "plug-in", episodes, parameters=params)
+    return EMVResult(policy, "plug-in", int(round(episodes)), parameters=params)
+
+
+def sample_limit_sharpe(
+    problem: EMVProblem, market: Market, years: float, dt: float = 1 / 252, nodes: int = 64
+) -> float:
+    """The expected out-of-sample Sharpe ratio of the classical optimum of an estimated market
+    whose Sharpe ratio is known only from ``years`` years of data: the estimate
+    sharpe_hat ~ N(sharpe, 1 / years) (the drift's error sigma / sqrt(years); sigma itself is
+    known from the quadratic variation), the policy u = -(sharpe_hat / sigma)(x - w). Its
+    terminal Sharpe ratio does not depend on w (> x0), only on the gain; the expectation over
+    sharpe_hat is by Gauss-Hermite quadrature with ``nodes`` nodes. What the sample allows the
+    efficient plug-in, not a proved bound for every learner."""
+    u, weights = np.polynomial.hermite_e.hermegauss(nodes)
+    total = 0.0
+    for ui, wi in zip(u, weights):
+        s_hat = problem.sharpe + ui / math.sqrt(years)
+        mean, var = terminal_moments(problem, market, -s_hat / market.sigma, problem.z + 1, dt)
+        total += wi * (mean - problem.x0) / math.sqrt(var)
+    return total / math.sqrt(2 * math.pi)
 
 
 def episode_weights(episodes: int, half_life: float | None) -> np.ndarray:

@@ -43,13 +43,13 @@ from typing import Any
 
 import numpy as np
 
-from ..applications.emv import EMVProblem
+from ..applications.emv import EMVProblem, multiplier
 from ..applications.emv_jia_zhou import (
     JiaZhouConfig,
     jia_zhou_offline,
     jia_zhou_online,
 )
-from ..applications.emv_learn import terminal_moments
+from ..applications.emv_learn import plug_in_from_sample, sample_limit_sharpe, terminal_moments
 from ..applications.emv_wang_zhou import INITS, SIGNS, emv_algorithm, wang_zhou_resampled
 from ..applications.market import Market, training_sample
 from ..errors import ParameterError
@@ -330,12 +330,30 @@ def _jz_experiment(args: tuple) -> dict[str, Any]:
         res = jia_zhou_offline(p, sample, seed=streams[1], config=cfg)
     else:
         res = jia_zhou_online(p, sample, seed=streams[1])
+    plug = plug_in_from_sample(p, sample, _DT).policy
+    beside = _figures(*terminal_moments(p, market, plug.gain, plug.w, _DT), p.x0)
     if res.diverged is not None:
-        return {"diverged": res.diverged}
+        return {"diverged": res.diverged, "plug_in": beside}
     v = res.parameters["variances"] if play == "sampled" else None
     mean, var = terminal_moments(p, market, res.policy.gain, res.policy.w, _DT, v)
-    return {"mean": mean, "variance": var, "sharpe": (mean - p.x0) / math.sqrt(var),
-            "gain": res.policy.gain, "w": res.policy.w}  # fmt: skip
+    return {**_figures(mean, var, p.x0), "gain": res.policy.gain, "w": res.policy.w,
+            "plug_in": beside}  # fmt: skip
+
+
+def _figures(mean: float, var: float, x0: float) -> dict[str, float]:
+    return {"mean": mean, "variance": var, "sharpe": (mean - x0) / math.sqrt(var)}
+
+
+def _beside(mu: float, sigma: float, runs: list[dict]) -> dict[str, Any]:
+    """Ours beside theirs in a cell: the plug-in on the same samples (mean over them), the
+    efficient plug-in's expected Sharpe ratio from 20 years of data (the sample's limit) and
+    the omniscient classical optimum, all exact on the daily grid."""
+    p, market = EMVProblem(mu=mu, sigma=sigma, r=_R, lam=_GAMMA), Market(mu, sigma, _R)
+    plug = {k: float(np.mean([r["plug_in"][k] for r in runs])) for k in ("mean", "variance",
+                                                                         "sharpe")}  # fmt: skip
+    omni = terminal_moments(p, market, -p.sharpe / p.sigma, multiplier(p), _DT)
+    return {"plug_in": plug, "limit_sharpe": sample_limit_sharpe(p, market, _YEARS, _DT),
+            "omniscient": _figures(*omni, p.x0)}  # fmt: skip
 
 
 def _run_jz_table(spec: ReproduceSpec, progress: Any, workers: Any, t0: float) -> ReproduceReport:
@@ -357,8 +375,9 @@ def _run_jz_table(spec: ReproduceSpec, progress: Any, workers: Any, t0: float) -
     for j, (mu, sigma) in enumerate(cells):
         pub = published[(mu, sigma)]
         means, sds = tuple(v[0] for v in pub), tuple(v[1] for v in pub)
-        out.append({"mu": mu, "sigma": sigma,
-                    **_verdict(runs[j * k : (j + 1) * k], means, sds, 100)})  # fmt: skip
+        ours = runs[j * k : (j + 1) * k]
+        out.append({"mu": mu, "sigma": sigma, **_verdict(ours, means, sds, 100),
+                    "beside": _beside(mu, sigma, ours)})  # fmt: skip
     online = spec.name.endswith("table3")
     protocol = {
         "algorithm": _JZ_ALGORITHMS[spec.name], "x0": 1.0, "z": 1.4, "T": 1.0, "dt": _DT,
