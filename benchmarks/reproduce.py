@@ -89,16 +89,17 @@ def _beside_lines(runs: list[dict]) -> list[str]:
     first = next(iter(tables.values()))
     head = " | ".join(f"{n[-6:]} Sharpe (ours)" for n in tables)
     out = ["", "## Ours beside theirs: the same 20-year samples (exact, the policies' means)", "",
-           f"| mu, sigma | {head} | plug-in mean / variance / Sharpe | limit Sharpe (20 years) "
-           "| omniscient Sharpe |", "|---" * (4 + len(tables)) + "|"]  # fmt: skip
+           f"| mu, sigma | {head} | martingale mean / variance / Sharpe | plug-in mean / variance "
+           "/ Sharpe | limit Sharpe (20 years) | omniscient Sharpe |",
+           "|---" * (5 + len(tables)) + "|"]  # fmt: skip
     for i, c in enumerate(first["cells"]):
         b = c["beside"]
         ours = " | ".join("–" if t["cells"][i]["sharpe"] is None else
                           f"{t['cells'][i]['sharpe']:.3g}" for t in tables.values())  # fmt: skip
-        pl = b["plug_in"]
-        out.append(f"| {c['mu']:g}, {c['sigma']:g} | {ours} | {pl['mean']:.3f} / "
-                   f"{pl['variance']:.3g} / {pl['sharpe']:.3g} | {b['limit_sharpe']:.3g} | "
-                   f"{b['omniscient']['sharpe']:.3g} |")  # fmt: skip
+        mv = [f"{b[k]['mean']:.3f} / {b[k]['variance']:.3g} / {b[k]['sharpe']:.3g}"
+              for k in ("martingale", "plug_in")]  # fmt: skip
+        out.append(f"| {c['mu']:g}, {c['sigma']:g} | {ours} | {mv[0]} | {mv[1]} | "
+                   f"{b['limit_sharpe']:.3g} | {b['omniscient']['sharpe']:.3g} |")  # fmt: skip
     return out
 
 

@@ -153,3 +153,47 @@ def test_bad_protocol_settings_are_refused_by_name():
         jia_zhou_offline(p, np.zeros(10))
     with pytest.raises(ParameterError, match="alpha_phi"):
         jia_zhou_online(p, sample, config=JiaZhouConfig(alpha_phi=float("nan")))
+
+
+def test_twenty_years_identify_the_sharpe_ratio_to_one_over_root_twenty():
+    """The limit's information claim, by simulation: over 400 independent 20-year samples the
+    plug-in's Sharpe estimate has mean sharpe and standard deviation 1 / sqrt(20) (within
+    four standard errors of each); and the quadrature of the limit's expected Sharpe ratio
+    agrees with a Monte Carlo average over 4000 draws of the estimate."""
+    from exploratory.applications.emv_learn import plug_in_from_sample, sample_limit_sharpe
+
+    p = EMVProblem(mu=0.3, sigma=0.2, r=0.02, lam=GAMMA)
+    m = Market(0.3, 0.2, 0.02)
+    seeds = np.random.SeedSequence(11).spawn(400)
+    est = np.array([
+        (lambda e: (e["mu"] - 0.02) / e["sigma"])(
+            plug_in_from_sample(p, training_sample(m, 20, DT, seed=s)).parameters)
+        for s in seeds
+    ])  # fmt: skip
+    sd = 1 / math.sqrt(20)
+    assert abs(est.mean() - p.sharpe) < 4 * sd / math.sqrt(400)
+    assert abs(est.std(ddof=1) - sd) < 4 * sd / math.sqrt(2 * 399)
+    draws = p.sharpe + sd * np.random.default_rng(12).standard_normal(4000)
+    sharpe = []
+    for s_hat in draws:
+        mean, var = terminal_moments(p, m, -s_hat / p.sigma, 2.4, DT)
+        sharpe.append((mean - 1) / math.sqrt(var))
+    sharpe = np.array(sharpe)
+    limit = sample_limit_sharpe(p, m, 20, DT)
+    assert abs(sharpe.mean() - limit) < 4 * sharpe.std() / math.sqrt(sharpe.size)
+
+
+def test_a_resampled_market_deals_windows_of_its_sample():
+    """Every episode is a run of consecutive returns of the sample; the same seed, the same
+    windows; a learner trained on it sees nothing but the sample."""
+    from exploratory.applications.market import ResampledMarket
+
+    sample = np.arange(1000) * 1e-5
+    m = ResampledMarket(sample, 0.02)
+    a, b = m.paths(50, 252, DT, seed=4), m.paths(50, 252, DT, seed=4)
+    assert np.array_equal(a.returns, b.returns)
+    starts = np.rint(a.returns[:, 0] / 1e-5).astype(int)
+    assert np.allclose(a.returns, (starts[:, None] + np.arange(252)) * 1e-5)
+    assert starts.min() >= 0 and starts.max() <= 1000 - 252
+    with pytest.raises(ParameterError, match="sample"):
+        m.paths(5, 2000, DT)

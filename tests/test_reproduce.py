@@ -78,3 +78,33 @@ def test_the_ergodic_experiment_through_the_command(capsys):
     assert b["omniscient"] - b["omniscient_less_exploration_cost"] == pytest.approx(0.05)
     assert out["verdict"].startswith("missed")  # 10^4 is far too short, and says so
     assert main(["reproduce", "jia-zhou-2022-ergodic", "--cells", "0.3,0.2"]) == 2
+
+
+def test_a_jia_zhou_table_through_the_command(capsys):
+    """``--quick`` on one published cell: the published figures with their spreads over 100
+    experiments, ours, the verdict, and beside them the plug-in on the same sample, the
+    sample's limit and the omniscient optimum; the sample's stream is the cell's, whichever
+    table runs (Tables 1-3 train on the same prices)."""
+    argv = ["reproduce", "jia-zhou-2022-table2", "--quick", "--cells", "0.3,0.2", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (cell,) = out["cells"]
+    assert cell["published"]["sharpe"] == 1.78 and cell["published"]["sd"]["sharpe"] == 0.012
+    assert out["protocol"]["algorithm"].startswith("Jia & Zhou (2022), Algorithm 4")
+    b = cell["beside"]
+    assert b["omniscient"]["sharpe"] >= b["limit_sharpe"] > 0
+    assert set(b) == {"plug_in", "martingale", "limit_sharpe", "omniscient"}
+    assert main(["reproduce", "jia-zhou-2022-table3", *argv[2:]]) == 0
+    online = json.loads(capsys.readouterr().out)["cells"][0]
+    assert online["beside"] == cell["beside"]  # the same sample, so the same plug-in
+    assert main(["reproduce", "jia-zhou-2022-table2", "--play", "both"]) == 2
+
+
+def test_the_verdict_widens_by_the_published_spread_over_its_experiments():
+    """With the published standard deviation over 100 experiments, the combined standard
+    error is sqrt(sd_pub^2 / 100 + sd^2 / K)."""
+    pub, spread = (1.42, 0.06, 1.78), (0.065, 0.018, 0.012)
+    runs = _runs([1.40, 1.40], [1.80, 1.80])
+    assert R._verdict(runs, pub, spread, 100)["verdict"] == "met"
+    far = _runs([1.30, 1.30], [1.78, 1.78])  # 0.12 off; 2.5 se = 2.5 * 0.0065
+    assert R._verdict(far, pub, spread, 100)["verdict"] == "missed (mean)"

@@ -29,6 +29,7 @@ __all__ = [
     "MarketPaths",
     "wealth",
     "training_sample",
+    "ResampledMarket",
     "check_sample",
     "random_window",
 ]
@@ -192,6 +193,26 @@ def training_sample(market: Market, years: int, dt: float, seed: SeedLike = None
     (a single episode of years / dt steps of :meth:`Market.paths`): the training data of a
     fixed-sample protocol such as Jia & Zhou's 20 years."""
     return market.paths(1, int(round(years / dt)), dt, seed=seed).returns[0].copy()
+
+
+@dataclass(frozen=True)
+class ResampledMarket:
+    """A fixed sample of discounted returns (a :func:`training_sample`) posed as a market:
+    :meth:`paths` draws episodes as windows of consecutive steps at uniformly random start
+    steps of the sample (the 20-year protocol's "one-year trajectories"), so that any learner
+    that trains on a market trains on the sample alone. Its mu and sigma are unknown (NaN)."""
+
+    sample: np.ndarray
+    r: float
+
+    def paths(self, episodes: int, steps: int, dt: float, seed: SeedLike = None) -> MarketPaths:
+        """``episodes`` windows of ``steps`` consecutive returns of the sample."""
+        _check_grid(episodes, steps, dt)
+        sample = check_sample(self.sample, steps, _REF)
+        starts = as_generator(seed).integers(0, sample.size - steps + 1, size=episodes)
+        returns = sample[starts[:, None] + np.arange(steps)[None, :]]
+        nan = np.broadcast_to(np.float64(np.nan), returns.shape)
+        return MarketPaths(returns, nan, nan, self.r, dt)
 
 
 def check_sample(sample: np.ndarray, steps: int, ref: str) -> np.ndarray:

@@ -50,8 +50,9 @@ from ..applications.emv_jia_zhou import (
     jia_zhou_online,
 )
 from ..applications.emv_learn import plug_in_from_sample, sample_limit_sharpe, terminal_moments
+from ..applications.emv_martingale import martingale_learner
 from ..applications.emv_wang_zhou import INITS, SIGNS, emv_algorithm, wang_zhou_resampled
-from ..applications.market import Market, training_sample
+from ..applications.market import Market, ResampledMarket, training_sample
 from ..errors import ParameterError
 from ..learn.ac_ergodic import ErgodicACConfig, run
 from ..lq import solve
@@ -331,13 +332,17 @@ def _jz_experiment(args: tuple) -> dict[str, Any]:
     else:
         res = jia_zhou_online(p, sample, seed=streams[1])
     plug = plug_in_from_sample(p, sample, _DT).policy
-    beside = _figures(*terminal_moments(p, market, plug.gain, plug.w, _DT), p.x0)
+    ours = martingale_learner(p, ResampledMarket(sample, _R), seed=streams[0].spawn(1)[0]).policy
+    beside = {
+        "plug_in": _figures(*terminal_moments(p, market, plug.gain, plug.w, _DT), p.x0),
+        "martingale": _figures(*terminal_moments(p, market, ours.gain, ours.w, _DT), p.x0),
+    }
     if res.diverged is not None:
-        return {"diverged": res.diverged, "plug_in": beside}
+        return {"diverged": res.diverged, "beside": beside}
     v = res.parameters["variances"] if play == "sampled" else None
     mean, var = terminal_moments(p, market, res.policy.gain, res.policy.w, _DT, v)
     return {**_figures(mean, var, p.x0), "gain": res.policy.gain, "w": res.policy.w,
-            "plug_in": beside}  # fmt: skip
+            "beside": beside}  # fmt: skip
 
 
 def _figures(mean: float, var: float, x0: float) -> dict[str, float]:
@@ -345,15 +350,20 @@ def _figures(mean: float, var: float, x0: float) -> dict[str, float]:
 
 
 def _beside(mu: float, sigma: float, runs: list[dict]) -> dict[str, Any]:
-    """Ours beside theirs in a cell: the plug-in on the same samples (mean over them), the
-    efficient plug-in's expected Sharpe ratio from 20 years of data (the sample's limit) and
-    the omniscient classical optimum, all exact on the daily grid."""
+    """Ours beside theirs in a cell: the plug-in and the martingale learner (trained on 20 000
+    windows of each sample) on the same samples (means over them), the efficient plug-in's
+    expected Sharpe ratio from 20 years of data (the sample's limit) and the omniscient
+    classical optimum, all exact on the daily grid, the policies' means."""
     p, market = EMVProblem(mu=mu, sigma=sigma, r=_R, lam=_GAMMA), Market(mu, sigma, _R)
-    plug = {k: float(np.mean([r["plug_in"][k] for r in runs])) for k in ("mean", "variance",
-                                                                         "sharpe")}  # fmt: skip
+    out: dict[str, Any] = {
+        who: {k: float(np.mean([r["beside"][who][k] for r in runs]))
+              for k in ("mean", "variance", "sharpe")}
+        for who in ("plug_in", "martingale")
+    }  # fmt: skip
     omni = terminal_moments(p, market, -p.sharpe / p.sigma, multiplier(p), _DT)
-    return {"plug_in": plug, "limit_sharpe": sample_limit_sharpe(p, market, _YEARS, _DT),
-            "omniscient": _figures(*omni, p.x0)}  # fmt: skip
+    out["limit_sharpe"] = sample_limit_sharpe(p, market, _YEARS, _DT)
+    out["omniscient"] = _figures(*omni, p.x0)
+    return out
 
 
 def _run_jz_table(spec: ReproduceSpec, progress: Any, workers: Any, t0: float) -> ReproduceReport:
