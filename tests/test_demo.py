@@ -226,6 +226,17 @@ def test_every_figure_axis_is_labelled_and_holds_one_quantity(report):
             assert siblings == 1, (name, title)  # a twinx axis shares x with another
 
 
+def test_the_published_learners_benchmarks_are_the_closed_forms(report):
+    """The ergodic actor-critic's section: the two benchmark lines are the classical ergodic
+    optimum and that less the exploration cost gamma / 2 = 0.05 (one control); the learned
+    average reward lies below the omniscient level."""
+    _, rep = report
+    pe = rep["published_ergodic"]["numbers"]
+    assert pe["omniscient"] - pe["omniscient_less_exploration_cost"] == pytest.approx(0.05)
+    assert pe["up_to_now_average"] < pe["omniscient"]
+    assert pe["phi_star"] == [-0.354, -0.708, 0.0354]
+
+
 def test_exploration_cost_points_are_independent_estimates(report):
     _, rep = report
     ratios = [r["mc"] / r["lam"] for r in rep["exploration_cost"]["numbers"]["rows"]]

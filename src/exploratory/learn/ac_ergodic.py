@@ -47,9 +47,13 @@ from ..model.seeds import SeedLike, as_generator
 from ..model.setting import Ergodic
 from ..simulate.kernels import jit
 
-__all__ = ["ErgodicACConfig", "ErgodicACResult", "ac_step", "run"]
+__all__ = ["ErgodicACConfig", "ErgodicACResult", "ac_step", "run", "PUBLISHED_PROBLEM", "PHI_STAR"]
 
 _REF = "Jia & Zhou (2022), Algorithm 3"
+#: Jia & Zhou (2022), §5.2: the ergodic LQ problem's coefficients and temperature.
+PUBLISHED_PROBLEM = dict(A=-1.0, B=0.0, C=0.0, D=1.0, M=2.0, N=2.0, Q=2.0, R=1.0, P=1.0, lam=0.1)
+#: ... and its published optimum (phi1, phi2, e^phi3).
+PHI_STAR = (-0.354, -0.708, 0.0354)
 
 
 @dataclass(frozen=True)

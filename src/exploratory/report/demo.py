@@ -28,6 +28,8 @@ from ..applications.market import Market, wealth
 from ..errors import NotSolvableError
 from ..evaluate import discrete_moments, discrete_stationary_moments, evaluate_policy
 from ..hjb import solve_hjb
+from ..learn.ac_ergodic import PHI_STAR, PUBLISHED_PROBLEM, ErgodicACConfig
+from ..learn.ac_ergodic import run as ergodic_actor_critic
 from ..learn.finite_q import FiniteQConfig, finite_horizon_q_learning
 from ..learn.q_learning import QLearningConfig, q_learning
 from ..learn.scoring import score_policy
@@ -822,6 +824,57 @@ def mean_variance(p: LQProblem, out: Path, quick: bool) -> Section:
     )
 
 
+def published_ergodic(p: LQProblem, out: Path, quick: bool) -> Section:
+    """Jia & Zhou's ergodic actor-critic (their Algorithm 3, §5.2) on their problem: the
+    up-to-now average reward against the two published benchmarks, and the policy's
+    parameters against phi*."""
+    q = LQProblem(**PUBLISHED_PROBLEM, objective="ergodic")
+    sol = solve(q)
+    T = 1e5 if quick else 1e6
+    res = ergodic_actor_critic(q, ErgodicACConfig(T=T, record=200), seed=0)
+    omni = sol.classical.average_reward
+    less = omni - sol.exploration_cost
+    star = PHI_STAR
+    phi = np.column_stack([res.path[:, 3], res.path[:, 4], np.exp(res.path[:, 5])])
+
+    def draw(axes):
+        axes[0].semilogx(res.times, res.path[:, 6], color="C0", label="Algorithm 3, up to now")
+        axes[0].axhline(omni, color="k", ls="--", label="omniscient")
+        axes[0].axhline(less, color="C3", label="omniscient less the exploration cost")
+        axes[0].set_xlabel("time t (dt = 0.01)")
+        axes[0].set_ylabel("average reward up to t")
+        axes[0].set_title("the published benchmarks")
+        axes[0].legend(fontsize=7)
+        for i, (name, s) in enumerate(zip(("φ1", "φ2", "e^φ3"), star)):
+            axes[1].semilogx(res.times, phi[:, i], color=f"C{i}", label=name)
+            axes[1].axhline(s, color=f"C{i}", ls=":")
+        axes[1].set_xlabel("time t")
+        axes[1].set_ylabel("learned parameter (dotted: φ*)")
+        axes[1].set_title("the policy N(φ1 x + φ2, e^φ3)")
+        axes[1].legend(fontsize=7)
+
+    return Section(
+        "published_ergodic",
+        "A published learner: Jia and Zhou's ergodic actor-critic",
+        "Algorithm 3 of Jia and Zhou (policy gradient and actor–critic, 2022, §5.2) on their "
+        "ergodic LQ problem (A = −1, B = C = 0, D = 1, M = N = Q = 2, R = P = 1, γ = 0.1), one "
+        f"trajectory to T = {T:g} (theirs: 10⁶, 100 times; `exploratory reproduce "
+        "jia-zhou-2022-ergodic` runs the published protocol): the up-to-now average reward "
+        "against their two "
+        "benchmarks, the omniscient optimum and that less the exploration cost γ/2, from the "
+        "closed form; and the learned parameters against φ*.",
+        {
+            "T": T,
+            "omniscient": omni,
+            "omniscient_less_exploration_cost": less,
+            "up_to_now_average": res.average_reward,
+            "phi": [float(v) for v in phi[-1]],
+            "phi_star": list(star),
+        },
+        _fig(out, "published_ergodic", draw, size=(9.6, 3.6), ncols=2),
+    )
+
+
 SECTIONS = [
     closed_form,
     separation,
@@ -834,5 +887,6 @@ SECTIONS = [
     hjb_nonlinear,
     finite_horizon,
     ergodic,
+    published_ergodic,
     mean_variance,
 ]

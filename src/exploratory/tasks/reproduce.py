@@ -54,7 +54,7 @@ from ..applications.emv_martingale import martingale_learner
 from ..applications.emv_wang_zhou import INITS, SIGNS, emv_algorithm, wang_zhou_resampled
 from ..applications.market import Market, ResampledMarket, training_sample
 from ..errors import ParameterError
-from ..learn.ac_ergodic import ErgodicACConfig, run
+from ..learn.ac_ergodic import PHI_STAR, PUBLISHED_PROBLEM, ErgodicACConfig, run
 from ..lq import solve
 from ..model.problem import LQProblem
 from ..options import SEED, count, option, positive, switch, text
@@ -74,14 +74,14 @@ __all__ = [
 #: variance, Sharpe ratio) of the last 2 000 of 20 000 training episodes.
 WANG_ZHOU_TABLE1 = {(-0.3, 0.1): (1.390, 0.016, 3.039), (0.3, 0.2): (1.345, 0.062, 1.387)}
 #: Jia & Zhou (2022), §5.2: the ergodic LQ problem's coefficients and temperature.
-JIA_ZHOU_ERGODIC = dict(A=-1.0, B=0.0, C=0.0, D=1.0, M=2.0, N=2.0, Q=2.0, R=1.0, P=1.0, lam=0.1)
+JIA_ZHOU_ERGODIC = PUBLISHED_PROBLEM
 #: The experiments, by name: their published figures.
 EXPERIMENTS = {
     "wang-zhou-2020-table1": WANG_ZHOU_TABLE1,
     "jia-zhou-2022-table1": TABLE1,
     "jia-zhou-2022-table2": TABLE2,
     "jia-zhou-2022-table3": TABLE3,
-    "jia-zhou-2022-ergodic": {"phi_star": (-0.354, -0.708, 0.0354)},
+    "jia-zhou-2022-ergodic": {"phi_star": PHI_STAR},
 }
 #: Jia & Zhou's tables: the algorithm each reports.
 _JZ_ALGORITHMS = {
