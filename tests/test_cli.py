@@ -142,8 +142,9 @@ def test_hjb_cli_three_config_forms(tmp_path, capsys):
     assert np.max(np.abs(np.array(d["value"]) - sol.value(x))[inner]) < 1e-6
     r1 = tmp_path / "r1.toml"
     r1.write_text(
-        "A = [0, -0.5, 0, -0.05]\nB = 1\nC = [0, 0.2]\nD = 0.3\nr2 = [-0.5, 0, -0.1]\n"
-        "r1 = [0, -0.1]\nr0 = [0, 0, -0.5]\nrho = 1\nlam = 0.1\n"
+        'drift = "-0.5*x - 0.05*x**3 + u"\nvolatility = "0.2*x + 0.3*u"\n'
+        'reward = "(-0.5 - 0.1*x**2)*u**2 - 0.1*x*u - 0.5*x**2"\nstructure = "control-affine"\n'
+        "rho = 1\nlam = 0.1\n"
     )
     code, out, _ = run(capsys, "hjb", "--config", str(r1), "--domain", "-5", "5", "--points", "401")
     assert code == 0 and "gaussian Hamiltonian" in out
@@ -151,9 +152,10 @@ def test_hjb_cli_three_config_forms(tmp_path, capsys):
     q.write_text(
         json.dumps(
             {
-                "drift": [[0, 1], [-1]],
-                "diffusion": [[0.3]],
-                "reward": [[0, 0, -0.25, 0, -0.25], [0, 0.3], [-0.5]],
+                "drift": "u - x",
+                "volatility": "0.3",
+                "reward": "-0.25*u**2 - 0.25*u**4 + 0.3*x*u - 0.5*x**2",
+                "structure": "bounded",
                 "U": [-3, 3],
                 "rho": 1,
                 "lam": 0.5,
@@ -163,55 +165,37 @@ def test_hjb_cli_three_config_forms(tmp_path, capsys):
     code, out, _ = run(
         capsys, "hjb", "--config", str(q), "--domain", "-4", "4", "--points", "201", "--json"
     )
-    assert code == 0 and json.loads(out)["hamiltonian"] == "quadrature"
+    d = json.loads(out)
+    assert code == 0 and d["hamiltonian"] == "quadrature" and d["axes"] == [d["x"]]
+    assert d["converged"] and d["seconds"] > 0
+
+
+_AFFINE = {"drift": "u", "volatility": "0.3", "rho": 1, "lam": 1, "structure": "control-affine"}
 
 
 @pytest.mark.parametrize(
     "content, argv, fragment",
     [
         (
-            {"drift": [[0, 1]], "diffusion": [[0.3]], "reward": [[0, 0, -1]], "rho": 1, "lam": 1},
+            {"drift": "u", "volatility": "0.3", "reward": "-u**4", "structure": "bounded",
+             "rho": 1, "lam": 1},
             ["--domain", "-1", "1"],
-            "control set 'U'",
+            "control set U",
         ),
-        (
-            {
-                "A": 0,
-                "B": 1,
-                "C": 0,
-                "D": 0.3,
-                "r2": 0.5,
-                "r1": 0,
-                "r0": [0, 0, -1],
-                "rho": 1,
-                "lam": 1,
-            },
-            ["--domain", "-1", "1", "--points", "101"],
-            "r2 + D^2 v''/2",
-        ),
-        (
-            {
-                "A": 0,
-                "B": 1,
-                "C": 0,
-                "D": 0.3,
-                "r2": -0.5,
-                "r1": 0,
-                "r0": 0,
-                "rho": 1,
-                "lam": 1,
-                "x": 2,
-            },
-            ["--domain", "-1", "1"],
-            "x: unknown",
-        ),
-        (
-            {"A": 0, "B": 1, "C": 0, "D": 0.3, "r2": -0.5, "r1": 0, "r0": 0, "rho": 1, "lam": 1},
-            ["--domain", "1", "-1"],
-            "domain",
-        ),
+        ({**_AFFINE, "reward": "0.5*u**2 - x**2"}, ["--domain", "-1", "1", "--points", "101"],
+         "r2 + D^2 v''/2"),
+        ({**_AFFINE, "reward": "-u**2", "x": 2}, ["--domain", "-1", "1"], "x: unknown"),
+        ({**_AFFINE, "reward": "-u**2"}, ["--domain", "1", "-1"], "domain"),
+        ({**_AFFINE, "reward": "-u**2", "A": -0.5}, [], "mixes the LQ keys (A)"),
+        ({"A": 0, "B": 1, "C": 0, "D": 0.3, "r2": -0.5, "r1": 0, "r0": 0, "rho": 1, "lam": 1},
+         [], "the polynomial config was replaced"),
+        ({**_AFFINE, "drift": "u**2", "reward": "-u**2"}, [], "not linear in u"),
+        ({**_AFFINE, "reward": "-u**2", "drift": "__import__('os')"}, [], "drift[1]"),
+        ({**_AFFINE, "reward": "-u**2", "states": 2, "drift": ["u", "x1"],
+          "volatility": ["0.3", "0.3"]}, [], "states: is 2"),
+        ({**_AFFINE, "reward": "-u**2", "horizon": 1}, [], "discounted"),
     ],
-)
+)  # fmt: skip
 def test_hjb_cli_errors(tmp_path, capsys, content, argv, fragment):
     f = tmp_path / "c.json"
     f.write_text(json.dumps(content))

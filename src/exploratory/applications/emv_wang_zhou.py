@@ -337,7 +337,8 @@ def wang_zhou_resampled(
     elif diverged is None:
         diverged = iterations
     tau = problem.T - np.arange(steps) * dt
-    variances = np.exp(2 * st[3] * tau + 2 * st[2] - 1) / (2 * math.pi)
+    with np.errstate(over="ignore"):  # a run that left the domain: inf, and no policy
+        variances = np.exp(2 * st[3] * tau + 2 * st[2] - 1) / (2 * math.pi)
     params = {"theta": (float(st[0]), float(st[1])), "phi": (float(st[2]), float(st[3])),
               "w": float(w), "path": hist, "variances": variances,
               "options": {"sign": sign, "clip": clip, "batch": batch}}  # fmt: skip

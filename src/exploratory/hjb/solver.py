@@ -72,6 +72,7 @@ round-off floor of the grid (condition ~ h^-2).
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -124,6 +125,7 @@ class HJBSolution:
         boundary: the end condition used, ``"quadratic"`` or ``"equation"``.
         error_estimate: the estimated error of v against the continuous problem, relative to
             max(1, max |v|) on the inner half (:func:`error_estimate`); None if not asked for.
+        seconds: the wall time of the solve (with the error estimate's second grid).
     """
 
     x: np.ndarray
@@ -142,6 +144,7 @@ class HJBSolution:
     max_peclet: float
     boundary: str
     error_estimate: float | None = None
+    seconds: float = 0.0
 
     def value_at(self, x: Any) -> Any:
         """v at arbitrary states, by linear interpolation on the grid."""
@@ -152,6 +155,7 @@ class HJBSolution:
         """The JSON form of ``exploratory hjb --json``: the grid, v, the policy's mean and
         variance at the nodes, and how the iteration ended."""
         return {
+            "axes": [self.x.tolist()],
             "x": self.x.tolist(),
             "value": self.value.tolist(),
             "mean": self.mean.tolist(),
@@ -163,6 +167,7 @@ class HJBSolution:
             "boundary": self.boundary,
             "max_peclet": self.max_peclet,
             "error_estimate": self.error_estimate,
+            "seconds": self.seconds,
         }
 
 
@@ -490,6 +495,7 @@ def solve_hjb(
         >>> bool(h.error_estimate < 1e-10)
         True
     """
+    t0 = time.perf_counter()
     m, kind = _as_model(model, u_grid, hamiltonian)
     if boundary not in BOUNDARIES:
         raise ParameterError("boundary", f"must be one of {BOUNDARIES}, got {boundary!r}")
@@ -515,9 +521,9 @@ def solve_hjb(
     if isinstance(model, LQProblem):
         _require_admissible(model, sol)
     if accuracy is None:
-        return sol
+        return dataclasses.replace(sol, seconds=time.perf_counter() - t0)
     err, other = error_estimate(m, kind, u, x, v, boundary, max_iter)
-    sol = dataclasses.replace(sol, error_estimate=err)
+    sol = dataclasses.replace(sol, error_estimate=err, seconds=time.perf_counter() - t0)
     if err > accuracy:
         raise NotSolvableError("points", _too_coarse(x.size, other, err, accuracy), _REF)
     return sol

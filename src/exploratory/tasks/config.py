@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..lq import solve
+from ..model.expression_problem import is_expression_config
 from ..model.policy import LinearGaussianPolicy, Policy, TimeVaryingPolicy
 from ..model.problem import LQ_KEYS, LQProblem
 from ..model.setting import SETTING_KEYS, FiniteHorizon
@@ -71,6 +72,12 @@ def problem_from(keys: Mapping[str, Any] | LQProblem) -> LQProblem:
         return keys
     if not keys:
         raise ParameterError("config", "give --config FILE or every one of the flags --A ... --lam")
+    if is_expression_config(keys):
+        raise ParameterError(
+            "config", "is an expression problem (states, drift, volatility, reward): "
+            "`exploratory hjb --config FILE` solves it; this command takes LQ problems (A, B, C, "
+            "D, M, R, N, P, Q, rho, lam) for now",
+        )  # fmt: skip
     return LQProblem.from_dict(keys)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..hjb import HJBSolution, solve_hjb
-from ..model.diffusion import ControlLQProblem, diffusion_from_polynomials
+from ..model.expression_problem import is_expression_config, problem_from_expressions
 from ..model.problem import LQProblem
 from ..options import count, number, option, positive
 
@@ -48,24 +48,22 @@ class HJBSpec:
 
 
 def hjb_model(spec: dict[str, Any]) -> tuple[Any, np.ndarray | None]:
-    """(model, control grid) from an ``exploratory hjb`` config (``docs/hjb.md``).
+    """(model, control grid) from an ``exploratory hjb`` config (``docs/hjb.md``): the LQ keys,
+    or an expression problem (:mod:`~exploratory.model.expression_problem`) of one state.
 
     Raises:
-        ParameterError: a config of no known form, or a bad control set.
+        ParameterError: a config of no known form, LQ and expression keys mixed, or more than
+            one state, control or Brownian motion.
     """
-    if {"r2", "r1", "r0"} & set(spec):
-        return ControlLQProblem.from_polynomials(spec), None
-    if "reward" in spec:
-        spec = dict(spec)
-        U = spec.pop("U", None)
-        k = spec.pop("u_points", 801)
-        if U is None:
-            raise ParameterError("U", "a non-quadratic reward needs the control set 'U': [lo, hi]")
-        if U == "R":
-            U = [-10.0, 10.0]
-        if not (isinstance(U, list) and len(U) == 2 and U[1] > U[0]):
-            raise ParameterError("U", f'must be [lo, hi] with lo < hi, or "R"; got {U!r}')
-        return diffusion_from_polynomials(spec), np.linspace(float(U[0]), float(U[1]), int(k))
+    if is_expression_config(spec):
+        model, u = problem_from_expressions(spec)
+        for key, v in (("states", model.n), ("controls", model.m), ("volatility", model.d)):
+            if v != 1:
+                raise ParameterError(
+                    key, f"is {v}: the HJB solver takes one state, one control and one "
+                    "Brownian motion (a two-dimensional solver is not built yet)",
+                )  # fmt: skip
+        return model, u
     p = LQProblem.from_dict(spec)
     if not p.is_scalar:
         raise ParameterError(

@@ -1,0 +1,114 @@
+"""Problems beyond LQ given by expressions: the compiler refuses what is not arithmetic, the
+problem it builds is the one the expressions say (against the problem built from callables
+written out here), and the HJB solver gives the same solution by either route."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from exploratory.cli import main
+from exploratory.errors import ParameterError
+from exploratory.hjb import solve_hjb
+from exploratory.model.diffusion import ControlledDiffusion, ControlLQProblem
+from exploratory.model.expression_problem import problem_from_expressions
+from exploratory.model.expressions import Expression
+from exploratory.testing.examples import remark1_problem
+
+REMARK1 = {
+    "drift": "-x/2 + 0.3*sin(x) + u",
+    "volatility": "0.2*x + 0.3*u",
+    "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
+    "structure": "control-affine",
+    "rho": 1,
+    "lam": 0.1,
+}
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [("__import__('os').system('true')", "__import__"), ("x.real", "x.real"), ("x[0]", "x[0]"),
+     ("y + 1", "'y'"), ("lambda: 1", "lambda"), ("x if x else 1", "if"), ("'s'", "'s'"),
+     ("exp(x=1)", "exp(x=1)"), ("x +", "does not parse"), ("open('f')", "open")],
+)  # fmt: skip
+def test_the_compiler_refuses_all_but_arithmetic(text, needle):
+    with pytest.raises(ParameterError, match="drift") as e:
+        Expression(text, ("x", "u"), "drift[1]")
+    assert needle in str(e.value)
+
+
+def test_an_overflow_is_inf_not_an_error():
+    assert Expression("9.0**9**9", (), "k")({}) == np.inf
+
+
+def test_the_expression_problem_is_the_problem_written_out():
+    """Remark 1's example from expressions against the same problem's callables (the
+    library's test example): every coefficient at 201 states to round-off, and the HJB
+    solutions by the two routes to 1e-12."""
+    model, grid = problem_from_expressions(REMARK1)
+    assert isinstance(model, ControlLQProblem) and grid is None
+    ref = remark1_problem()
+    x = np.linspace(-4, 4, 201)
+    for k in ("A", "B", "C", "D", "r2", "r1", "r0"):
+        np.testing.assert_allclose(getattr(model, k)(x), getattr(ref, k)(x), atol=1e-13, rtol=0)
+    a = solve_hjb(model, domain=(-5, 5), points=401)
+    b = solve_hjb(ref, domain=(-5, 5), points=401)
+    assert np.max(np.abs(a.value - b.value)) < 1e-12
+
+
+def test_a_bounded_problem_by_quadrature_is_the_one_written_out():
+    """A reward quartic in u on U = [-3, 3]: the expression problem's HJB solution equals the
+    one of the same ControlledDiffusion built from callables."""
+    spec = {
+        "drift": "u - x",
+        "volatility": "0.3",
+        "structure": "bounded",
+        "U": [-3, 3],
+        "reward": "-0.25*u**2 - 0.25*u**4 + 0.3*x*u - 0.5*x**2",
+        "rho": 1,
+        "lam": 0.5,
+    }
+    model, grid = problem_from_expressions(spec)
+    assert isinstance(model, ControlledDiffusion) and grid[0] == -3 and grid[-1] == 3
+    ref = ControlledDiffusion(
+        drift=lambda x, u: u - x,
+        diffusion=lambda x, u: (0.3 + 0 * x + 0 * u)[..., None],
+        reward=lambda x, u: (-0.25 * u**2 - 0.25 * u**4 + 0.3 * x * u - 0.5 * x**2)[..., 0],
+        rho=1.0, lam=0.5,
+    )  # fmt: skip
+    a = solve_hjb(model, domain=(-4, 4), points=201, u_grid=grid)
+    b = solve_hjb(ref, domain=(-4, 4), points=201, u_grid=grid)
+    assert np.max(np.abs(a.value - b.value)) < 1e-12
+
+
+def test_two_states_have_the_shapes_of_section_2():
+    """The pendulum-like example: b (k, 2), sigma (k, 2, 1), r (k,), with the values the
+    expressions say."""
+    spec = {
+        "states": 2,
+        "drift": ["x2", "-sin(x1) + u1"],
+        "volatility": [["0.3"], ["0.2 + 0.1*u1"]],
+        "reward": "-(x1**2 + u1**2)",
+        "structure": "control-affine",
+        "rho": 1,
+        "lam": 0.1,
+    }
+    model, _ = problem_from_expressions(spec)
+    x, u = np.array([[0.5, -1.0], [1.0, 2.0]]), np.array([[0.3], [-1.0]])
+    np.testing.assert_allclose(
+        model.drift(x, u), [[-1.0, -np.sin(0.5) + 0.3], [2.0, -np.sin(1) - 1]]
+    )
+    np.testing.assert_allclose(model.diffusion(x, u)[:, :, 0], [[0.3, 0.23], [0.3, 0.1]])
+    np.testing.assert_allclose(model.reward(x, u), [-(0.25 + 0.09), -(1 + 1)])
+    assert (model.n, model.m, model.d) == (2, 1, 1)
+
+
+@pytest.mark.parametrize("command", [["simulate", "--x0", "1"], ["learn"], ["solve"]])
+def test_the_lq_commands_point_an_expression_problem_to_hjb(tmp_path, capsys, command):
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(REMARK1))
+    assert main([command[0], "--config", str(f), *command[1:]]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exploratory hjb" in err[0]
