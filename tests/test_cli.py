@@ -191,8 +191,8 @@ _AFFINE = {"drift": "u", "volatility": "0.3", "rho": 1, "lam": 1, "structure": "
          [], "the polynomial config was replaced"),
         ({**_AFFINE, "drift": "u**2", "reward": "-u**2"}, [], "not linear in u"),
         ({**_AFFINE, "reward": "-u**2", "drift": "__import__('os')"}, [], "drift[1]"),
-        ({**_AFFINE, "reward": "-u**2", "states": 2, "drift": ["u", "x1"],
-          "volatility": ["0.3", "0.3"]}, [], "states: is 2"),
+        ({**_AFFINE, "reward": "-u**2", "states": 3, "drift": ["u", "x1", "x2"],
+          "volatility": ["0.3", "0.3", "0.3"]}, [], "states: n = 3"),
         ({**_AFFINE, "reward": "-u**2", "horizon": 1}, [], "discounted"),
     ],
 )  # fmt: skip

@@ -250,9 +250,10 @@ def _run(kernel, problem: EMVProblem, sample: np.ndarray, dt: float, cfg: JiaZho
     diverged = None if bad == 0 else int(bad)
     policy = None if diverged is not None else LinearPortfolio(-float(par[2]), float(w))
     tau = problem.T - np.arange(steps) * dt
+    with np.errstate(over="ignore"):  # a run that left the domain: inf, and no policy
+        variances = np.exp(par[3] + par[4] * tau)
     params = {"theta": (float(par[0]), float(par[1])), "phi": tuple(float(v) for v in par[2:]),
-              "w": float(w), "path": hist,
-              "variances": np.exp(par[3] + par[4] * tau)}  # fmt: skip
+              "w": float(w), "path": hist, "variances": variances}  # fmt: skip
     return EMVResult(policy, name, rows, diverged, None, params)
 
 

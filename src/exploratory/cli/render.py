@@ -218,6 +218,18 @@ def simulation_text(res: Any) -> str:
 def hjb_text(sol: Any) -> str:
     """The readable form of ``exploratory hjb``."""
     err = "not estimated" if sol.error_estimate is None else f"{sol.error_estimate:.1e}"
+    if hasattr(sol, "axes"):  # two states
+        (x1, x2), v = sol.axes, sol.value
+        lines = [f"HJB solved on [{x1[0]:g}, {x1[-1]:g}] x [{x2[0]:g}, {x2[-1]:g}] with "
+                 f"{x1.size} x {x2.size} points (gaussian Hamiltonian, quadratic boundary): "
+                 f"{sol.iterations} steps; estimated error against the continuous problem {err} "
+                 "(relative, inner half; from the grid halved)",
+                 f"{'x1':>10} {'x2':>10} {'v(x)':>14}  mean"]  # fmt: skip
+        for i in np.linspace(0, x1.size - 1, 5).astype(int):
+            for j in np.linspace(0, x2.size - 1, 5).astype(int):
+                lines.append(f"{x1[i]:10.4g} {x2[j]:10.4g} {v[i, j]:14.8g}  "
+                             + " ".join(f"{m:.6g}" for m in sol.mean[i, j]))  # fmt: skip
+        return "\n".join(lines)
     lines = [
         f"HJB solved on [{sol.x[0]:g}, {sol.x[-1]:g}] with {sol.x.size} points "
         f"({sol.hamiltonian} Hamiltonian, {sol.boundary} boundary): {sol.iterations} steps, "

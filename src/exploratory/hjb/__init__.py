@@ -7,6 +7,7 @@ from .solver import (
     quadrature_hamiltonian,
     solve_hjb,
 )
+from .solver2d import HJB2DSolution, solve_hjb_2d
 
 __all__ = [
     "HJBSolution",
@@ -14,4 +15,6 @@ __all__ = [
     "gaussian_hamiltonian",
     "quadrature_hamiltonian",
     "solve_hjb",
+    "HJB2DSolution",
+    "solve_hjb_2d",
 ]

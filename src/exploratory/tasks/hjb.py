@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..hjb import HJBSolution, solve_hjb
+from ..hjb.solver2d import HJB2DSolution, solve_hjb_2d
 from ..model.expression_problem import is_expression_config, problem_from_expressions
 from ..model.problem import LQProblem
 from ..options import count, number, option, positive
@@ -29,7 +30,10 @@ class HJBSpec:
         nargs=2,
         metavar="LO HI",
     )
-    points: int = option(1601, "grid nodes", count(5, "a whole number >= 5"))
+    points: int | None = option(
+        None, "grid nodes (per axis for two states; default 1601, or 101 per axis)",
+        count(5, "a whole number >= 5"),
+    )  # fmt: skip
     max_iter: int = option(
         200, "at most this many policy-iteration steps", count(1, "a whole number >= 1")
     )
@@ -49,20 +53,25 @@ class HJBSpec:
 
 def hjb_model(spec: dict[str, Any]) -> tuple[Any, np.ndarray | None]:
     """(model, control grid) from an ``exploratory hjb`` config (``docs/hjb.md``): the LQ keys,
-    or an expression problem (:mod:`~exploratory.model.expression_problem`) of one state.
+    or an expression problem (:mod:`~exploratory.model.expression_problem`) of one state, or of
+    two states in the control-affine structure.
 
     Raises:
-        ParameterError: a config of no known form, LQ and expression keys mixed, or more than
-            one state, control or Brownian motion.
+        ParameterError: a config of no known form, LQ and expression keys mixed, more than two
+            states, or two states of another structure.
     """
     if is_expression_config(spec):
         model, u = problem_from_expressions(spec)
-        for key, v in (("states", model.n), ("controls", model.m), ("volatility", model.d)):
-            if v != 1:
-                raise ParameterError(
-                    key, f"is {v}: the HJB solver takes one state, one control and one "
-                    "Brownian motion (a two-dimensional solver is not built yet)",
-                )  # fmt: skip
+        if model.n > 2 or (model.n == 1 and (model.m, model.d) != (1, 1)):
+            raise ParameterError(
+                "states", f"n = {model.n}, m = {model.m}, d = {model.d}: the HJB solver takes "
+                "one state with one control and one Brownian motion, or two states",
+            )  # fmt: skip
+        if model.n == 2 and u is not None:
+            raise ParameterError(
+                "structure", 'two states need the "control-affine" structure (Remark 1: the '
+                "Gaussian maximiser); quadrature over u in two states is not built",
+            )  # fmt: skip
         return model, u
     p = LQProblem.from_dict(spec)
     if not p.is_scalar:
@@ -72,7 +81,7 @@ def hjb_model(spec: dict[str, Any]) -> tuple[Any, np.ndarray | None]:
     return p, None
 
 
-def run_hjb(spec: HJBSpec, progress: Any = None) -> HJBSolution:
+def run_hjb(spec: HJBSpec, progress: Any = None) -> HJBSolution | HJB2DSolution:
     """The HJB solution; its ``to_dict()`` is the JSON output.
 
     Raises:
@@ -82,6 +91,14 @@ def run_hjb(spec: HJBSpec, progress: Any = None) -> HJBSolution:
     if not spec.config:
         raise ParameterError("config", "--config FILE is required")
     model, u = hjb_model(spec.config)
+    if getattr(model, "n", 1) == 2:
+        if spec.boundary == "equation":
+            raise ParameterError("boundary", "the two-state solver has the quadratic far field "
+                                 "only (drop --boundary or give quadratic)")  # fmt: skip
+        lo, hi = spec.domain if spec.domain is not None else (-4.0, 4.0)
+        return solve_hjb_2d(model, ((lo, hi), (lo, hi)), spec.points or 101,
+                            max_iter=spec.max_iter, accuracy=spec.accuracy,
+                            progress=progress)  # fmt: skip
     return solve_hjb(
         model, domain=spec.domain, points=spec.points, u_grid=u, boundary=spec.boundary,
         max_iter=spec.max_iter, progress=progress, accuracy=spec.accuracy,
