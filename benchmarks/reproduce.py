@@ -139,6 +139,7 @@ def main() -> None:
     if unknown or (args.names is None) != (args.tag is None):
         sys.exit(f"error: --names and --tag go together; unknown names: {unknown}")
     t0 = time.perf_counter()
+    commit = code_commit()  # the code that runs: a commit made during the run is not it
     runs = []
     with ProcessPoolExecutor(args.workers) as ex:
         for name in names:
@@ -150,7 +151,7 @@ def main() -> None:
                 verdict = rep.get("verdict") or f"{rep['met']} of {rep['of']} met"
                 print(f"{name} {variant}: {verdict}", file=sys.stderr)
     res = {
-        "code_commit": code_commit(), "machine": machine(), "experiments": args.experiments,
+        "code_commit": commit, "machine": machine(), "experiments": args.experiments,
         "repeats": args.repeats,
         "selection": "" if args.tag is None else f" --names {args.names} --tag {args.tag}",
         "seconds": time.perf_counter() - t0, "runs": runs,

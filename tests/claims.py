@@ -370,6 +370,65 @@ def _reproduce_met(variant: str) -> Callable[[], str]:
     return read
 
 
+_JZ = "reproduce_jia_zhou_tables.json"
+
+
+def _jz_runs() -> dict[str, Any]:
+    return {r["name"][-6:]: r for r in load(_JZ)["runs"]}
+
+
+def _jz_met() -> str:
+    """'a, b and c of 28 cells' met, Tables 1, 2 and 3."""
+    runs = _jz_runs()
+    k = [runs[t]["met"] for t in ("table1", "table2", "table3")]
+    return f"{k[0]}, {k[1]} and {k[2]} of {runs['table1']['of']} cells"
+
+
+def _jz_diverged() -> str:
+    """Cells with a diverged experiment, Tables 1 and 2."""
+    runs = _jz_runs()
+    k = [sum(c["diverged"] > 0 for c in runs[t]["cells"]) for t in ("table1", "table2")]
+    return f"{k[0]} and {k[1]} of 28"
+
+
+def _jz_above(who: str) -> str:
+    """Cells where ``who`` (beside, on the same samples) has at least the published offline
+    Sharpe ratio (Table 2)."""
+    cells = _jz_runs()["table2"]["cells"]
+    k = sum(c["beside"][who]["sharpe"] >= c["published"]["sharpe"] for c in cells)
+    return f"{k} of {len(cells)}"
+
+
+def _jz_below() -> str:
+    """The markets where the martingale learner's Sharpe ratio is below the published offline
+    one."""
+    cells = _jz_runs()["table2"]["cells"]
+    return ", ".join(f"({c['mu']:g}, {c['sigma']:g})" for c in cells
+                     if c["beside"]["martingale"]["sharpe"] < c["published"]["sharpe"])  # fmt: skip
+
+
+def _jz_mean_near() -> str:
+    """Cells whose mean terminal wealth is within 0.03 of z = 1.4: the martingale learner's,
+    and the published offline one's."""
+    cells = _jz_runs()["table2"]["cells"]
+    ours = sum(abs(c["beside"]["martingale"]["mean"] - 1.4) <= 0.03 for c in cells)
+    theirs = sum(abs(c["published"]["mean"] - 1.4) <= 0.03 for c in cells)
+    return f"{ours} of {len(cells)} (the published offline figures: {theirs})"
+
+
+def _jz_cell(mu: float, sigma: float) -> str:
+    """One cell's Sharpe ratios: Table 2 ours, published, the martingale learner, the limit,
+    the omniscient optimum."""
+    runs = _jz_runs()
+    (c,) = [c for c in runs["table2"]["cells"] if (c["mu"], c["sigma"]) == (mu, sigma)]
+    b = c["beside"]
+    return (
+        f"{c['sharpe']:.2f} (published {c['published']['sharpe']:.2f}); the martingale "
+        f"learner {b['martingale']['sharpe']:.2f}, the sample's limit "
+        f"{b['limit_sharpe']:.2f}, the omniscient optimum {b['omniscient']['sharpe']:.2f}"
+    )
+
+
 CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     # the Riccati solver (riccati_scale.json)
     "carex19-error": (_carex(19, "error"), sci(1)),
@@ -434,6 +493,16 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "reproduce-ergodic-table": (_reproduce_ergodic_table, str),
     "reproduce-ergodic-errors": (_reproduce_ergodic_errors, str),
     "reproduce-ergodic-verdict": (lambda: _reproduce_ergodic()["verdict"], str),
+    # Jia & Zhou's mean-variance tables (reproduce_jia_zhou_tables.json)
+    "jz-met": (_jz_met, str),
+    "jz-diverged": (_jz_diverged, str),
+    "jz-experiments": (key(_JZ, "experiments"), str),
+    "jz-seconds": (key(_JZ, "seconds"), lambda v: f"{v / 60:.0f} minutes"),
+    "jz-martingale-above": (lambda: _jz_above("martingale"), str),
+    "jz-plugin-above": (lambda: _jz_above("plug_in"), str),
+    "jz-cell-03-02": (lambda: _jz_cell(0.3, 0.2), str),
+    "jz-mean-near": (_jz_mean_near, str),
+    "jz-martingale-below": (_jz_below, str),
     "reproduce-ergodic-seconds": (lambda: _reproduce_ergodic()["seconds"]
                                   / _reproduce_ergodic()["protocol"]["repeats"],
                                   lambda v: f"{v:.0f} s"),
