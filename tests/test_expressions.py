@@ -114,54 +114,6 @@ def test_the_lq_commands_point_an_expression_problem_to_hjb(tmp_path, capsys, co
     assert len(err) == 1 and "exploratory hjb" in err[0]
 
 
-@pytest.mark.parametrize("m, d, seed", [(1, 1, 3), (2, 1, 4), (1, 2, 5), (3, 2, 7)])
-def test_the_two_state_solver_is_the_closed_form_on_lq(m, d, seed):
-    """Central differences and the quadratic far field are exact on a quadratic, so on an LQ
-    problem the grid solution is the Riccati closed form at every node (1e-10), and so are
-    the Gibbs policy's mean and covariance at the interior nodes."""
-    from exploratory import LQProblem, solve
-    from exploratory.hjb import solve_hjb_2d
-
-    p = LQProblem.random(2, m, d, seed=seed)
-    h = solve_hjb_2d(p.as_diffusion(), ((-3, 3), (-3, 3)), 41)
-    sol = solve(p)
-    X = np.stack(np.meshgrid(*h.axes, indexing="ij"), -1)
-    assert np.max(np.abs(h.value - sol.value(X.reshape(-1, 2)).reshape(41, 41))) < 1e-10
-    mean = X[1:-1, 1:-1] @ sol.policy.mean_gain.T + sol.policy.mean_offset
-    assert np.max(np.abs(h.mean[1:-1, 1:-1] - mean)) < 1e-9
-    assert np.max(np.abs(h.covariance[1:-1, 1:-1] - sol.policy.covariance)) < 1e-9
-    assert h.converged and h.error_estimate < 1e-10
-
-
-def test_two_independent_states_are_the_sum_of_two_one_state_solutions():
-    """Two independent nonlinear components (their own controls and Brownian motions, additive
-    rewards): v(x1, x2) = v1(x1) + v2(x2), with v1 and v2 from the one-state solver on the same
-    axes (the two schemes coincide on such a problem), to 1e-10; the means too."""
-    from exploratory.hjb import solve_hjb_2d
-
-    two = {
-        "states": 2, "controls": 2, "structure": "control-affine", "rho": 1, "lam": 0.1,
-        "drift": ["-x1/2 + 0.3*sin(x1) + u1", "-x2 + 0.2*x2**3/(1 + x2**2) + u2"],
-        "volatility": [["0.2*x1 + 0.3*u1", "0"], ["0", "0.4 + 0.1*u2"]],
-        "reward": "(-0.5 - 0.3*tanh(x1)**2)*u1**2 - 0.1*x1*u1 - (x1**2/2 + 0.2*cos(x1))"
-                  " - 0.5*u2**2 - x2**2",
-    }  # fmt: skip
-    second = {
-        "drift": "-x + 0.2*x**3/(1 + x**2) + u",
-        "volatility": "0.4 + 0.1*u",
-        "reward": "-0.5*u**2 - x**2",
-        "structure": "control-affine",
-        "rho": 1,
-        "lam": 0.1,
-    }
-    h = solve_hjb_2d(problem_from_expressions(two)[0], ((-4, 4), (-4, 4)), 61, accuracy=None)
-    a, b = (solve_hjb(problem_from_expressions(s)[0], domain=(-4, 4), points=61,
-                      boundary="quadratic", accuracy=None) for s in (REMARK1, second))  # fmt: skip
-    assert np.max(np.abs(h.value - (a.value[:, None] + b.value[None, :]))) < 1e-10
-    assert np.max(np.abs(h.mean[1:-1, 1:-1, 0] - a.mean[1:-1, None])) < 1e-9
-    assert np.max(np.abs(h.mean[1:-1, 1:-1, 1] - b.mean[None, 1:-1])) < 1e-9
-
-
 def test_two_states_through_the_command(tmp_path, capsys):
     """The JSON of the issue's form: axes, a nested value, the mean and variance per node; a
     grid too coarse for the accuracy is refused with the advice; a structure without the

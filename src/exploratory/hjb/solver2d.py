@@ -21,9 +21,11 @@ difference over a macroscopic spacing q = (K - 1)/8 (exact for every LQ problem)
 **Solver**: policy iteration, globalised by pseudo-transient continuation from v = 0: each
 step solves (rho + 1/tau - L_pi) v_new = r~_pi + v/tau by sparse LU, L_pi the generator of the
 current policy, then improves the policy to the Gibbs maximiser of v_new; tau starts at
-1e-3/rho and grows tenfold per accepted step (a step that leaves no Gibbs maximiser is
-rejected and tau quartered), and once tau rho >= 1e10 the step is plain policy iteration,
-which stops when the update is below ``tol`` relative to max(1, max |v|).
+1e-3/rho and grows by the residual's fall, two- to tenfold per accepted step (a step that
+leaves no Gibbs maximiser, or whose residual grows tenfold, is
+rejected and tau quartered; a residual at 1e-10 ends the continuation), and once
+tau rho >= 1e10 the step is plain policy iteration, which stops when the update is below
+``tol`` relative to max(1, max |v|).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import scipy.sparse.linalg as spla
 from ..errors import NotSolvableError, ParameterError
 from ..model.diffusion import ControlledDiffusion
 
-__all__ = ["HJB2DSolution", "solve_hjb_2d"]
+__all__ = ["HJB2DSolution", "solve_hjb_2d", "gaussian_hamiltonian_2d"]
 
 _REF = "the exploratory HJB equation (14) with the Gibbs maximiser (17), in two states"
 
@@ -133,6 +135,19 @@ class _Coefficients:
              + 0.5 * np.einsum("...jk,...kj->...", self.R2, cov))  # fmt: skip
         _, logdet = np.linalg.slogdet(2 * math.pi * math.e * cov)
         return b, a, r + 0.5 * lam * logdet
+
+
+def gaussian_hamiltonian_2d(
+    model: ControlledDiffusion, x: np.ndarray, p: np.ndarray, P: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(H, mean, covariance) at states x (k, 2), gradients p (k, 2) and Hessians P (k, 2, 2):
+    the supremum of the Hamiltonian over the policies, and its Gibbs maximiser (module
+    docstring); NaN where c2 is not negative definite."""
+    coef = _Coefficients(model, np.asarray(x, dtype=float))
+    mean, cov, ok = coef.gibbs(np.asarray(p, float), np.asarray(P, float), model.lam)
+    b, a, r = coef.under(mean, cov, model.lam)
+    H = np.einsum("ka,ka->k", b, p) + 0.5 * np.einsum("kab,kab->k", a, P) + r
+    return np.where(ok, H, np.nan), mean, cov
 
 
 def _operators(K1: int, K2: int, h1: float, h2: float):
@@ -332,6 +347,8 @@ def _solve(model, domain, points, tol, max_iter, progress, t0) -> HJB2DSolution:
             continue
         update = float(np.max(np.abs(new - v))) / max(1.0, float(np.max(np.abs(new))))
         tau *= float(np.clip(res / nres, 2.0, 10.0)) if nres > 0 else 10.0
+        if nres <= 1e-10:  # the iterate solves the equation: no continuation is needed
+            tau = max(tau, 1e10 / rho)
         v, mean, cov, res = new, nm, nc, nres
         if progress:
             progress(it, max_iter)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..hjb import gaussian_hamiltonian
-from ..model.diffusion import ControlLQProblem
+from ..model.diffusion import ControlledDiffusion, ControlLQProblem
 from ..model.problem import LQProblem
 
 __all__ = [
@@ -147,3 +147,64 @@ def learning_problems() -> dict[str, LQProblem]:
             lam=0.1,
         ),
     }
+
+
+def manufactured_problem_2d() -> tuple[ControlledDiffusion, Callable[[np.ndarray], np.ndarray]]:
+    """(problem, v_star): a coupled two-state problem, control-affine with control-dependent and
+    state-dependent noise,
+
+    dx1 = (-0.5 x1 + 0.3 x2 + u) dt + (0.5 + 0.02 u) dW1,
+    dx2 = (-0.2 sin x1 - 0.6 x2 + 0.5 u) dt + 0.05 x1 dW1 + 0.5 dW2,
+    r = -0.5 u^2 - 0.1 x1 u - (0.5 x1^2 + 0.4 x2^2) + s(x), rho = 1, lam = 0.2,
+
+    with the source s chosen so that v_star(x) = q(x) + 0.3 e^{-|x|^2/2} sin(x1 + x2/2),
+    q = -0.4 x1^2 - 0.3 x2^2 + 0.1 x1 x2, solves the HJB equation exactly (the Gaussian
+    Hamiltonian of :func:`~exploratory.hjb.solver2d.gaussian_hamiltonian_2d` at v_star's
+    derivatives, written out in :func:`manufactured_derivatives_2d`). v_star is quadratic far
+    out (the bump is below 1e-6 at |x| = 5): the two-state solver's far field holds there."""
+    from ..hjb.solver2d import gaussian_hamiltonian_2d
+
+    def drift(x, u):
+        first = -0.5 * x[..., 0] + 0.3 * x[..., 1] + u[..., 0]
+        return np.stack([first, -0.2 * np.sin(x[..., 0]) - 0.6 * x[..., 1] + 0.5 * u[..., 0]], -1)
+
+    def diffusion(x, u):
+        z = np.zeros(np.broadcast_shapes(x.shape[:-1], u.shape[:-1]))
+        row1 = np.stack([0.5 + 0.02 * u[..., 0] + z, z], -1)
+        row2 = np.stack([0.05 * x[..., 0] + z, 0.5 + z], -1)
+        return np.stack([row1, row2], -2)
+
+    def base_reward(x, u):
+        return (-0.5 * u[..., 0] ** 2 - 0.1 * x[..., 0] * u[..., 0]
+                - (0.5 * x[..., 0] ** 2 + 0.4 * x[..., 1] ** 2))  # fmt: skip
+
+    base = ControlledDiffusion(drift, diffusion, base_reward, n=2, m=1, d=2, rho=1.0, lam=0.2)
+
+    def source(x):
+        flat = np.asarray(x, float).reshape(-1, 2)
+        v, p, P = manufactured_derivatives_2d(flat)
+        H = gaussian_hamiltonian_2d(base, flat, p, P)[0]
+        return (base.rho * v - H).reshape(np.shape(x)[:-1])
+
+    def reward(x, u):
+        x = np.asarray(x, float)
+        return base_reward(x, u) + source(np.broadcast_to(x, np.broadcast_shapes(
+            x.shape, u.shape[:-1] + (2,))))  # fmt: skip
+
+    prob = ControlledDiffusion(drift, diffusion, reward, n=2, m=1, d=2, rho=1.0, lam=0.2)
+    return prob, lambda x: manufactured_derivatives_2d(np.asarray(x, float))[0]
+
+
+def manufactured_derivatives_2d(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(v, grad v, hess v) of :func:`manufactured_problem_2d`'s v_star at states x (..., 2)."""
+    x1, x2 = x[..., 0], x[..., 1]
+    E, s = 0.3 * np.exp(-(x1**2 + x2**2) / 2), x1 + 0.5 * x2
+    S, C = np.sin(s), np.cos(s)
+    v = -0.4 * x1**2 - 0.3 * x2**2 + 0.1 * x1 * x2 + E * S
+    g1 = -0.8 * x1 + 0.1 * x2 + E * (C - x1 * S)
+    g2 = -0.6 * x2 + 0.1 * x1 + E * (0.5 * C - x2 * S)
+    h11 = -0.8 + E * ((x1**2 - 2) * S - 2 * x1 * C)
+    h22 = -0.6 + E * ((x2**2 - 1.25) * S - x2 * C)
+    h12 = 0.1 + E * ((x1 * x2 - 0.5) * S - x2 * C - 0.5 * x1 * C)
+    P = np.stack([np.stack([h11, h12], -1), np.stack([h12, h22], -1)], -2)
+    return v, np.stack([g1, g2], -1), P
