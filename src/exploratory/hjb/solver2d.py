@@ -248,12 +248,15 @@ def solve_hjb_2d(
     if accuracy is None:
         return sol
     half = tuple((a.size + 1) // 2 for a in sol.axes)
-    if min(half) >= 17:
-        err = _estimate(sol, _solve(model, domain, half, tol, max_iter, None, t0))
-    else:  # below 33 nodes: the grid doubled, whose error is a quarter of this one's
-        finer = _solve(model, domain, tuple(2 * a.size - 1 for a in sol.axes), tol, max_iter,
-                       None, t0)  # fmt: skip
-        err = 4 * _estimate(finer, sol)
+    try:
+        if min(half) >= 17:
+            err = _estimate(sol, _solve(model, domain, half, tol, max_iter, None, t0))
+        else:  # below 33 nodes: the grid doubled, whose error is a quarter of this one's
+            finer = _solve(model, domain, tuple(2 * a.size - 1 for a in sol.axes), tol,
+                           max_iter, None, t0)  # fmt: skip
+            err = 4 * _estimate(finer, sol)
+    except NotSolvableError:  # the other grid has no solution: no estimate of this one
+        err = np.inf
     if err > accuracy:
         raise NotSolvableError(
             "points", f"the grid of {sol.value.shape} nodes is too coarse: an estimated "
