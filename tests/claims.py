@@ -429,6 +429,24 @@ def _jz_cell(mu: float, sigma: float) -> str:
     )
 
 
+def _hjb2d(name: str) -> dict[str, Any]:
+    return load("hjb2d_accuracy.json")["problems"][name]
+
+
+def _hjb2d_lq_worst() -> float:
+    probs = load("hjb2d_accuracy.json")["problems"]
+    return max(r["rel_error_inner"] for k, d in probs.items() if k.startswith("LQ")
+               for r in d["rows"])  # fmt: skip
+
+
+def _hjb2d_row(points: int) -> str:
+    (r,) = [r for r in _hjb2d("manufactured")["rows"] if r["points"] == points]
+    return (
+        f"{r['rel_error_inner']:.1e} at {points} x {points} points in {r['seconds']:.1f} s "
+        f"(its estimate {r['error_estimate']:.1e})"
+    )
+
+
 CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     # the Riccati solver (riccati_scale.json)
     "carex19-error": (_carex(19, "error"), sci(1)),
@@ -493,6 +511,11 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "reproduce-ergodic-table": (_reproduce_ergodic_table, str),
     "reproduce-ergodic-errors": (_reproduce_ergodic_errors, str),
     "reproduce-ergodic-verdict": (lambda: _reproduce_ergodic()["verdict"], str),
+    # the two-state HJB solver (hjb2d_accuracy.json)
+    "hjb2d-order": (lambda: _hjb2d("manufactured")["order"], fixed(2)),
+    "hjb2d-121": (lambda: _hjb2d_row(121), str),
+    "hjb2d-161": (lambda: _hjb2d_row(161), str),
+    "hjb2d-lq-worst": (_hjb2d_lq_worst, sci(1)),
     # Jia & Zhou's mean-variance tables (reproduce_jia_zhou_tables.json)
     "jz-met": (_jz_met, str),
     "jz-diverged": (_jz_diverged, str),
