@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..hjb import gaussian_hamiltonian
+from ..hjb.solver2d import gaussian_hamiltonian_2d
 from ..model.diffusion import ControlledDiffusion, ControlLQProblem
 from ..model.problem import LQProblem
 
@@ -162,8 +163,6 @@ def manufactured_problem_2d() -> tuple[ControlledDiffusion, Callable[[np.ndarray
     Hamiltonian of :func:`~exploratory.hjb.solver2d.gaussian_hamiltonian_2d` at v_star's
     derivatives, written out in :func:`manufactured_derivatives_2d`). v_star is quadratic far
     out (the bump is below 1e-6 at |x| = 5): the two-state solver's far field holds there."""
-    from ..hjb.solver2d import gaussian_hamiltonian_2d
-
     def drift(x, u):
         first = -0.5 * x[..., 0] + 0.3 * x[..., 1] + u[..., 0]
         return np.stack([first, -0.2 * np.sin(x[..., 0]) - 0.6 * x[..., 1] + 0.5 * u[..., 0]], -1)
