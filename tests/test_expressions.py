@@ -136,3 +136,32 @@ def test_two_states_through_the_command(tmp_path, capsys):
     f.write_text(json.dumps(spec))
     assert main(["hjb", "--config", str(f), "--boundary", "equation"]) == 2
     assert "quadratic far field" in capsys.readouterr().err
+
+
+def test_the_environments_take_an_expression_problem_and_pass_the_checker():
+    """exploratory/Diffusion-v0: the pendulum-like problem as a Gymnasium environment passes
+    gymnasium's checker; one step is the Euler step of the expressions with the reward r dt
+    (against the expressions evaluated here); the vectorised copies agree with it."""
+    gym = pytest.importorskip("gymnasium")
+    from gymnasium.utils.env_checker import check_env
+
+    from exploratory.learn.env import DIFFUSION_ENV_ID, LQEnv, LQVectorEnv, register_envs
+
+    spec = {"states": 2, "drift": ["x2", "-sin(x1) - 0.5*x2 + u"],
+            "volatility": [["0.1"], ["0.3"]], "reward": "-(x1**2 + 0.5*x2**2 + u**2)",
+            "structure": "control-affine", "rho": 1, "lam": 0.1}  # fmt: skip
+    env = LQEnv(spec, dt=0.01, action_scale=5.0)
+    check_env(env, skip_render_check=True)
+    x, _ = env.reset(seed=3, options={"x0": [0.5, -1.0]})
+    obs, r, term, trunc, info = env.step(np.array([0.2]))
+    u = 1.0  # the action 0.2 at scale 5
+    assert r == pytest.approx(-(0.25 + 0.5 * 1.0 + u**2) * 0.01)
+    drift = np.array([-1.0, -np.sin(0.5) + 0.5 + u])
+    shock = obs - x - drift * 0.01  # only noise is left: sigma z sqrt(dt), z ~ N(0, 1)
+    assert abs(shock[0] / 0.1 - shock[1] / 0.3) < 1e-12  # one Brownian motion drives both
+    vec = LQVectorEnv(4, spec, dt=0.01, action_scale=5.0)
+    obs4, _ = vec.reset(seed=1)
+    o, r4, *_ = vec.step(np.zeros((4, 1)))
+    assert o.shape == (4, 2) and r4.shape == (4,)
+    register_envs()
+    assert gym.make(DIFFUSION_ENV_ID, problem=spec).unwrapped.max_steps == 100

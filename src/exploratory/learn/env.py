@@ -42,6 +42,12 @@ terminal reward paid once. On an ergodic problem (rho = 0, the long-run average)
 10 time units by default (``ERGODIC_HORIZON``): they only restart the state from X0, which the
 learners' per-transition martingale conditions do not depend on. ``env.setting`` says which.
 
+**Beyond LQ.** The same classes take a
+:class:`~exploratory.model.diffusion.ControlledDiffusion` (or an expression config,
+``docs/hjb.md``): the step is the same Euler step of its b(x, u) and sigma(x, u), the reward
+r(x, u) dt, with the same spaces, bounds and checks (registered also as
+``exploratory/Diffusion-v0``). Such problems are discounted.
+
 Seeding follows the Gymnasium contract: ``reset(seed=...)`` reseeds ``self.np_random``.
 """
 
@@ -55,23 +61,37 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..errors import ParameterError
+from ..model.diffusion import ControlledDiffusion, ControlLQProblem
+from ..model.expression_problem import is_expression_config, problem_from_expressions
 from ..model.problem import LQProblem
 from ..model.setting import Discounted, Ergodic, FiniteHorizon, registered
 from ..testing.examples import anchors_problem
 
-__all__ = ["LQEnv", "LQVectorEnv", "ENV_ID", "register_envs"]
+__all__ = ["LQEnv", "LQVectorEnv", "ENV_ID", "DIFFUSION_ENV_ID", "register_envs"]
 
 ENV_ID = "exploratory/LQ-v0"
+#: The same environments for a controlled diffusion beyond LQ (an expression problem).
+DIFFUSION_ENV_ID = "exploratory/Diffusion-v0"
 
 
-def _problem(problem: LQProblem | dict | None) -> LQProblem:
+def _problem(problem: LQProblem | ControlledDiffusion | dict | None):
+    """The LQ problem or the controlled diffusion (a config dict of either form, or an
+    expression problem's model)."""
     if problem is None:
         return anchors_problem()
     if isinstance(problem, dict):
-        problem = LQProblem.from_dict(problem)
-    if isinstance(problem, LQProblem):
+        if is_expression_config(problem):
+            problem = problem_from_expressions(problem)[0]
+        else:
+            problem = LQProblem.from_dict(problem)
+    if isinstance(problem, ControlLQProblem):
+        problem = problem.as_diffusion()
+    if isinstance(problem, (LQProblem, ControlledDiffusion)):
         return problem
-    raise ParameterError("problem", f"must be an LQProblem or a dict, got {type(problem).__name__}")
+    raise ParameterError(
+        "problem", "must be an LQProblem, a ControlledDiffusion or a config dict, got "
+        f"{type(problem).__name__}",
+    )  # fmt: skip
 
 
 def _check(dt: float, episode: float, action_scale: float, obs_bound: float, lo: float, hi: float):
@@ -143,7 +163,8 @@ def _configure(env, problem, dt, episode, x0_low, x0_high, action_scale, obs_bou
     episode = length(p, episode, dt)
     _check(dt, episode, action_scale, obs_bound, x0_low, x0_high)
     env._problem = p
-    env._dyn = _Dynamics(p, dt, action_scale, obs_bound)
+    dynamics = _Dynamics if isinstance(p, LQProblem) else _DiffusionDynamics
+    env._dyn = dynamics(p, dt, action_scale, obs_bound)
     env.lam, env.rho, env.dt = p.lam, p.rho, float(dt)
     env.setting, env.objective = p.setting, p.setting.name
     env.action_scale = float(action_scale)
@@ -172,6 +193,18 @@ def _spaces(p: LQProblem, clock: bool, bound: float, T: float, batch: tuple[int,
     return obs, spaces.Box(-1.0, 1.0, shape=batch + (p.m,), dtype=np.float64)
 
 
+def _actions(a: Any, k: int, m: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(u = scale * clip(a, -1, 1), whether each row was clipped) of k actions of size m, or
+    ParameterError: the wrong size, or NaN or inf."""
+    a = np.asarray(a, dtype=float)
+    if a.size != k * m:
+        raise ParameterError("action", f"must hold {k} x {m} numbers, got shape {a.shape}")
+    a = a.reshape(k, m)
+    if not np.isfinite(a).all():
+        raise ParameterError("action", "must be finite (got NaN or inf)")
+    return scale * np.minimum(np.maximum(a, -1.0), 1.0), (np.abs(a) > 1.0).any(axis=-1)
+
+
 class _Dynamics:
     """The shared step of both environments, on a batch of states (k, n).
 
@@ -195,14 +228,7 @@ class _Dynamics:
 
     def step(self, x: np.ndarray, a: np.ndarray, rng: np.random.Generator):
         p, k = self.p, x.shape[0]
-        a = np.asarray(a, dtype=float)
-        if a.size != k * p.m:
-            raise ParameterError("action", f"must hold {k} x {p.m} numbers, got shape {a.shape}")
-        a = a.reshape(k, p.m)
-        if not np.isfinite(a).all():
-            raise ParameterError("action", "must be finite (got NaN or inf)")
-        clipped = (np.abs(a) > 1.0).any(axis=-1)
-        u = self.s * np.minimum(np.maximum(a, -1.0), 1.0)
+        u, clipped = _actions(a, k, p.m, self.s)
         y = np.concatenate([x, u], axis=1)
         yW = y @ self._W
         cd, cs, ch, cl = self._cols
@@ -215,8 +241,30 @@ class _Dynamics:
         return xn, r, u, clipped, out
 
 
+class _DiffusionDynamics:
+    """The step of a controlled diffusion given by its callables (an expression problem, or
+    any :class:`~exploratory.model.diffusion.ControlledDiffusion`): the same Euler step and
+    checks, with b(x, u), sigma(x, u) and r(x, u) evaluated on the batch."""
+
+    def __init__(self, problem: ControlledDiffusion, dt: float, action_scale: float,
+                 obs_bound: float):  # fmt: skip
+        self.p, self.dt, self.s, self.bound = problem, dt, action_scale, obs_bound
+        self.sq = np.sqrt(dt)
+
+    def step(self, x: np.ndarray, a: np.ndarray, rng: np.random.Generator):
+        p, k = self.p, x.shape[0]
+        u, clipped = _actions(a, k, p.m, self.s)
+        z = rng.standard_normal((k, p.d)) * self.sq
+        shock = np.einsum("kad,kd->ka", p.diffusion(x, u), z)
+        xn = x + p.drift(x, u) * self.dt + shock
+        r = np.asarray(p.reward(x, u), dtype=float) * self.dt
+        out = ~(np.abs(xn) <= self.bound).all(axis=-1)  # outside the box, or not finite
+        return xn, r, u, clipped, out
+
+
 class LQEnv(gym.Env):
-    """One LQ problem as a Gymnasium environment (see the module docstring)."""
+    """One LQ problem, or any controlled diffusion, as a Gymnasium environment (see the module
+    docstring)."""
 
     metadata = {"render_modes": []}
 
@@ -357,11 +405,13 @@ class LQVectorEnv(VectorEnv):
 
 
 def register_envs() -> None:
-    """Register ``exploratory/LQ-v0`` (idempotent), with its native vector entry point."""
-    if ENV_ID in gym.registry:
-        return
-    gym.register(
-        id=ENV_ID,
-        entry_point="exploratory.learn.env:LQEnv",
-        vector_entry_point="exploratory.learn.env:LQVectorEnv",
-    )
+    """Register ``exploratory/LQ-v0`` and ``exploratory/Diffusion-v0`` (the same classes, for a
+    problem beyond LQ; idempotent), with their native vector entry point."""
+    for env_id in (ENV_ID, DIFFUSION_ENV_ID):
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point="exploratory.learn.env:LQEnv",
+            vector_entry_point="exploratory.learn.env:LQVectorEnv",
+        )
