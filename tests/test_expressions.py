@@ -105,7 +105,7 @@ def test_two_states_have_the_shapes_of_section_2():
     assert (model.n, model.m, model.d) == (2, 1, 1)
 
 
-@pytest.mark.parametrize("command", [["simulate", "--x0", "1"], ["learn"], ["solve"]])
+@pytest.mark.parametrize("command", [["learn"], ["solve"]])
 def test_the_lq_commands_point_an_expression_problem_to_hjb(tmp_path, capsys, command):
     f = tmp_path / "p.json"
     f.write_text(json.dumps(REMARK1))
@@ -165,3 +165,22 @@ def test_the_environments_take_an_expression_problem_and_pass_the_checker():
     assert o.shape == (4, 2) and r4.shape == (4,)
     register_envs()
     assert gym.make(DIFFUSION_ENV_ID, problem=spec).unwrapped.max_steps == 100
+
+
+def test_simulate_runs_the_hjb_optimum_and_its_interval_covers_the_hjb_value(tmp_path, capsys):
+    """exploratory simulate on a one-state expression problem: the HJB optimum simulated
+    (Richardson in dt), its 95 % interval for V(x0), widened by the HJB value's own error
+    estimate, holds the HJB value given beside it as the reference (an independent route:
+    simulated paths against the grid's equation)."""
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(REMARK1))
+    argv = ["simulate", "--config", str(f), "--x0", "1", "--paths", "40000", "--richardson",
+            "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = out["reference"]
+    assert ref["route"] == "hjb"
+    lo, hi = out["value_ci"]
+    slack = ref["error_estimate"] * max(1.0, abs(ref["value"])) + out["interpolation_error"]
+    assert lo - slack <= ref["value"] <= hi + slack
+    assert main(["simulate", "--config", str(f), "--x0", "1", "--policy", "classical"]) == 2

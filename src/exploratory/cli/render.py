@@ -145,6 +145,9 @@ def _value_rows(res: Any) -> list[tuple[str, Any]]:
          "an interval for V: the discretisation bias is outside it)"),
         _corrected_row(res),
         ("exact V(x0)", "n/a" if res.exact is None else f"{res.exact:.8g}  (moment equations)"),
+        *([] if res.reference is None else [(
+            "reference V(x0)", f"{res.reference['value']:.8g}  ({res.reference['route']}; its "
+            f"estimated relative error {res.reference['error_estimate']:.1e})")]),
         (
             "E[estimator]",
             "n/a" if res.discrete_exact is None

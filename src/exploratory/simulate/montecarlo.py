@@ -127,6 +127,9 @@ class MCValue:
             (duration = steps * dt: the truncation of a discounted run, T on a finite horizon).
         control_variate: whether a control variate was used.
         interrupted: whether the run was stopped (Ctrl-C) before all blocks were done.
+        reference: V(x0) by another route where there is no exact value, with its name and
+            its own error estimate (e.g. ``{"route": "hjb", "value": ..., "error_estimate":
+            ...}`` for an HJB policy), or None.
     """
 
     value: float
@@ -162,6 +165,7 @@ class MCValue:
     value_ci: tuple[float, float] | None = field(default=None)
     correction: str | None = field(default=None)
     remainder: float | None = field(default=None)
+    reference: dict[str, Any] | None = field(default=None)
 
     @property
     def ci(self) -> tuple[float, float]:

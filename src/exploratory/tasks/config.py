@@ -75,8 +75,9 @@ def problem_from(keys: Mapping[str, Any] | LQProblem) -> LQProblem:
     if is_expression_config(keys):
         raise ParameterError(
             "config", "is an expression problem (states, drift, volatility, reward): "
-            "`exploratory hjb --config FILE` solves it; this command takes LQ problems (A, B, C, "
-            "D, M, R, N, P, Q, rho, lam) for now",
+            "`exploratory hjb --config FILE` solves it and `exploratory simulate` simulates its "
+            "optimum; this command takes LQ problems (A, B, C, D, M, R, N, P, Q, rho, lam) for "
+            "now",
         )  # fmt: skip
     return LQProblem.from_dict(keys)
 
@@ -127,8 +128,9 @@ def load_policy(arg: Any, problem: LQProblem, name: str = "policy") -> Policy | 
     return pol
 
 
-def parse_state(value: Any, problem: LQProblem, name: str = "x0") -> Any:
-    """A state: a number, or comma-separated numbers (a list) for n > 1.
+def parse_state(value: Any, problem: Any, name: str = "x0") -> Any:
+    """A state of ``problem`` (anything with ``n``, states): a number, or comma-separated
+    numbers (a list) for n > 1.
 
     Raises:
         ParameterError: not numbers, or not n of them.
@@ -146,4 +148,4 @@ def parse_state(value: Any, problem: LQProblem, name: str = "x0") -> Any:
         raise ParameterError(
             name, f"the problem has n = {problem.n} states, got {len(vals)} values"
         )
-    return float(vals[0]) if problem.is_scalar else np.array(vals)
+    return float(vals[0]) if getattr(problem, "is_scalar", problem.n == 1) else np.array(vals)

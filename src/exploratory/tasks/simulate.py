@@ -3,10 +3,12 @@ ergodic setting), with the exact references where they exist."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..errors import ParameterError
+from ..hjb import solve_hjb
+from ..model.expression_problem import is_expression_config, problem_from_expressions
 from ..model.problem import LQProblem
 from ..model.setting import Discounted, Ergodic, FiniteHorizon, registered
 from ..options import SEED, count, option, positive, switch
@@ -74,7 +76,7 @@ class SimulateSpec:
     horizon: float | None = option(None, "deprecated name of --truncation", positive)
 
 
-def _value(p: LQProblem, pol: Any, x0: Any, spec: SimulateSpec, progress: Any) -> MCValue:
+def _value(p: Any, pol: Any, x0: Any, spec: SimulateSpec, progress: Any, domain=None) -> MCValue:
     for name in ("batches", "batch_time", "burn_in"):
         if getattr(spec, name) is not None:
             raise ParameterError(name, "is for an ergodic problem")
@@ -88,6 +90,7 @@ def _value(p: LQProblem, pol: Any, x0: Any, spec: SimulateSpec, progress: Any) -
         seed=spec.seed, mode=spec.mode, scheme=spec.scheme,
         antithetic=not spec.no_antithetic, threads=spec.threads, progress=progress,
         workers=spec.workers, scheduler=spec.scheduler, richardson=spec.richardson,
+        **({} if domain is None else {"domain": domain}),
     )  # fmt: skip
 
 
@@ -110,13 +113,37 @@ def _average(p: LQProblem, pol: Any, x0: Any, spec: SimulateSpec, progress: Any)
 _SIMULATORS = {Discounted: _value, FiniteHorizon: _value, Ergodic: _average}
 
 
+def _expression(spec: SimulateSpec, progress: Any) -> MCValue:
+    """An expression problem of one state: its HJB optimum (``exploratory hjb``'s defaults)
+    simulated, the HJB's v(x0) beside the estimate as the reference."""
+    model, u = problem_from_expressions(spec.problem)
+    if (model.n, model.m, model.d) != (1, 1, 1):
+        raise ParameterError("states", "simulate takes an expression problem of one state, one "
+                             "control and one Brownian motion (the HJB policy's)")  # fmt: skip
+    if spec.policy != "optimal":
+        raise ParameterError("policy", "an expression problem is simulated under its HJB "
+                             "optimum: give optimal")  # fmt: skip
+    if spec.x0 is None:
+        raise ParameterError("x0", "missing: the initial state (--x0)")
+    x0 = parse_state(spec.x0, model)
+    sol = solve_hjb(model, u_grid=u)
+    if not sol.x[0] < x0 < sol.x[-1]:
+        raise ParameterError("x0", f"must lie in the HJB domain ({sol.x[0]:g}, {sol.x[-1]:g})")
+    res = _value(model, sol.policy, x0, spec, progress, domain=(sol.x[0], sol.x[-1]))
+    ref = {"route": "hjb", "value": sol.value_at(x0), "error_estimate": sol.error_estimate}
+    return replace(res, reference=ref)
+
+
 def run_simulate(spec: SimulateSpec, progress: Any = None) -> MCValue | MCAverage:
-    """The Monte Carlo estimate; its ``to_dict()`` is the JSON output.
+    """The Monte Carlo estimate; its ``to_dict()`` is the JSON output. An expression problem
+    of one state is simulated under its HJB optimum (:func:`_expression`).
 
     Raises:
         ParameterError: a bad problem, policy, state or option (named).
         NotAdmissibleError: the policy's value is not finite.
     """
+    if isinstance(spec.problem, dict) and is_expression_config(spec.problem):
+        return _expression(spec, progress)
     p = problem_from(spec.problem)
     if spec.x0 is None:
         raise ParameterError("x0", "missing: the initial state (--x0)")

@@ -163,6 +163,7 @@ def manufactured_problem_2d() -> tuple[ControlledDiffusion, Callable[[np.ndarray
     Hamiltonian of :func:`~exploratory.hjb.solver2d.gaussian_hamiltonian_2d` at v_star's
     derivatives, written out in :func:`manufactured_derivatives_2d`). v_star is quadratic far
     out (the bump is below 1e-6 at |x| = 5): the two-state solver's far field holds there."""
+
     def drift(x, u):
         first = -0.5 * x[..., 0] + 0.3 * x[..., 1] + u[..., 0]
         return np.stack([first, -0.2 * np.sin(x[..., 0]) - 0.6 * x[..., 1] + 0.5 * u[..., 0]], -1)
