@@ -4,6 +4,7 @@ from .solver import (
     HJBSolution,
     default_domain,
     gaussian_hamiltonian,
+    gaussian_policy_value,
     quadrature_hamiltonian,
     solve_hjb,
 )
@@ -13,6 +14,7 @@ __all__ = [
     "HJBSolution",
     "default_domain",
     "gaussian_hamiltonian",
+    "gaussian_policy_value",
     "quadrature_hamiltonian",
     "solve_hjb",
     "HJB2DSolution",

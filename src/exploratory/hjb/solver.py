@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -527,6 +528,41 @@ def solve_hjb(
     if err > accuracy:
         raise NotSolvableError("points", _too_coarse(x.size, other, err, accuracy), _REF)
     return sol
+
+
+def gaussian_policy_value(
+    model: ControlLQProblem | LQProblem,
+    mean: Callable[[np.ndarray], np.ndarray],
+    variance: Callable[[np.ndarray], np.ndarray],
+    x: np.ndarray,
+    boundary: str = "quadratic",
+) -> np.ndarray:
+    """The value J of the Gaussian policy N(mean(x), variance(x)) of a problem linear-quadratic
+    in the control (Remark 1's class) on the uniform grid ``x``: the linear equation
+    rho J = b~ J' + 1/2 sigma~^2 J'' + r~ + lam H(pi) with b~ = A + B mean,
+    sigma~^2 = (C + D mean)^2 + D^2 variance, r~ = r2 (mean^2 + variance) + r1 mean + r0 and
+    H = 1/2 ln(2 pi e variance), by the solver's discretisation (one policy-evaluation step).
+
+    Raises:
+        ParameterError: a grid that is not uniform with at least 5 nodes, or a variance that
+            is not positive and finite.
+    """
+    m = model.as_control_lq() if isinstance(model, LQProblem) else model
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 5 or not np.allclose(np.diff(x), x[1] - x[0]):
+        raise ParameterError("x", "must be a uniform grid of at least 5 nodes", _REF)
+    mu, var = np.asarray(mean(x), float), np.asarray(variance(x), float)
+    if not (np.all(np.isfinite(var)) and np.all(var > 0) and np.all(np.isfinite(mu))):
+        raise ParameterError("variance", "must be finite and > 0 on the grid (and the mean "
+                             "finite)", _REF)  # fmt: skip
+    b = m.A(x) + m.B(x) * mu
+    s2 = (m.C(x) + m.D(x) * mu) ** 2 + m.D(x) ** 2 * var
+    g = m.r2(x) * (mu**2 + var) + m.r1(x) * mu + m.r0(x)
+    g = g + 0.5 * m.lam * np.log(2 * np.pi * np.e * var)
+    rhs = g.copy()
+    if boundary == "quadratic":
+        rhs[0] = rhs[-1] = 0.0
+    return _refined_solve(_operator(x.size, x[1] - x[0], m.rho, b, s2, 0.0, boundary), rhs)
 
 
 def error_estimate(m, kind, u, x, v, boundary: str, max_iter: int) -> tuple[float, int]:

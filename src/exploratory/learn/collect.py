@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -65,8 +66,26 @@ class Collected:
         return bool(self.escaped)
 
 
-def collect(ro: Rollout, pol: LinearGaussianPolicy, steps: int, data: Transitions) -> Collected:
-    """Run ``steps`` environment steps (over all copies) with ``pol``, appending transitions.
+def _linear_draw(pol: LinearGaussianPolicy) -> Callable[[np.ndarray, np.random.Generator], Any]:
+    """u = K x + k + L z, z ~ N(0, I) from the rollout's generator (L L' the covariance)."""
+    L = np.linalg.cholesky(pol.covariance)
+
+    def draw(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        noise = rng.standard_normal((x.shape[0], pol.m)) @ L.T
+        return x @ pol.mean_gain.T + pol.mean_offset + noise
+
+    return draw
+
+
+def collect(
+    ro: Rollout,
+    pol: LinearGaussianPolicy | Callable[[np.ndarray, np.random.Generator], np.ndarray],
+    steps: int,
+    data: Transitions,
+) -> Collected:
+    """Run ``steps`` environment steps (over all copies) with ``pol``, appending transitions:
+    a linear-Gaussian policy, or any ``draw(x, rng)`` that gives the actions (num_envs, m) at
+    the states x from the rollout's generator (a state-dependent policy).
 
     The action sent is a = u / action_scale; the u recorded is the one applied (after clipping),
     so the transitions stay those of the problem's dynamics. Steps that left the observation box
@@ -74,11 +93,10 @@ def collect(ro: Rollout, pol: LinearGaussianPolicy, steps: int, data: Transition
     """
     env = ro.env
     escaped = clipped = 0
-    L = np.linalg.cholesky(pol.covariance)
+    draw = _linear_draw(pol) if isinstance(pol, LinearGaussianPolicy) else pol
     for _ in range(max(1, steps // env.num_envs)):
         x = ro.obs
-        noise = ro.rng.standard_normal((env.num_envs, pol.m)) @ L.T
-        u = x @ pol.mean_gain.T + pol.mean_offset + noise
+        u = draw(x, ro.rng)
         obs, r, _, _, info = env.step(u / env.action_scale)
         xn = obs.copy()
         if "final_obs" in info:

@@ -1,0 +1,169 @@
+"""q-learning with function approximation for one-state problems beyond LQ, after Jia & Zhou,
+*q-Learning in continuous time* (JMLR 2023), in the Gaussian class of the seed's Remark 1
+(drift and volatility linear in u, reward quadratic in u, any dependence on the state).
+
+For a Gaussian policy pi = N(mu(x), s^2(x)) the q-function q = r + L^u J - rho J is quadratic in
+u, so it is written as
+
+    q(x, u) = b(x) (u - mu(x)) + c(x) ((u - mu(x))^2 - s^2(x)) - (lam / 2) ln(2 pi e s^2(x)),
+
+whose last term is the consistency condition E_pi[q] = lam E_pi[ln pi] (the centred u-part
+integrates to zero under pi). With J(x) = theta'psi(x), b = beta'phi(x), c = gamma'phi(x), the
+martingale condition's increment over a transition (x, u, r dt, x') of any behaviour,
+
+    delta = e^{-rho dt} J(x') - J(x) + r dt - q(x, u) dt,
+
+is linear in (theta, beta, gamma), and the TD(0) orthogonality conditions E[xi delta] = 0 with
+the test functions xi = (psi(x), phi(x)(u - mu), phi(x)((u - mu)^2 - s^2)) (the gradients of
+J and of q's u-part) are a linear system, solved by least squares on all the transitions so
+far (off policy, which the martingale condition allows). The improvement is the Gibbs policy of
+q: pi' = N(mu - b / (2c), -lam / (2c)) where c < -lam / (2 ``max_variance``) and the state
+lies in the range the data cover; elsewhere (c not negative, or so near 0 that the step and the
+variance would explode, as an early fit on few data can give, or states the features were not
+fitted on) the current policy is kept.
+
+**The features** (the core's numpy only): psi = (1, x, x^2, Gaussian bumps at ``centres``
+equally spaced points of [lo, hi] with width ``width``), phi = (1, x, the same bumps). Rounds
+collect ``steps / rounds`` steps each with the current mean and the variance raised to at least
+``explore_variance``. The learner reads only the environment's public API.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..model.policy import GaussianPolicy
+from ..options import SEED, count, option, positive
+from .collect import collect, start
+from .transitions import Transitions
+
+if TYPE_CHECKING:
+    from .env import LQVectorEnv
+
+__all__ = ["FAQConfig", "FAQResult", "fa_q_learning"]
+
+
+@dataclass
+class FAQConfig:
+    """The learner's settings (module docstring)."""
+
+    steps: int = option(100_000, "total environment steps", count(100, "a whole number >= 100"))
+    rounds: int = option(5, "policy updates", count(1, "a whole number >= 1"))
+    centres: int = option(9, "Gaussian bumps of the features", count(0, "a whole number >= 0"))
+    lo: float = option(-3.0, "the bumps' span: from")
+    hi: float = option(3.0, "the bumps' span: to")
+    width: float = option(0.75, "the bumps' width", positive)
+    init_variance: float = option(1.0, "the first policy's variance, N(0, init_variance)", positive)
+    explore_variance: float = option(0.5, "the behaviour's variance is at least this", positive)
+    max_variance: float = option(
+        10.0, "the Gibbs step is taken where its variance -lam/(2c) is at most this", positive
+    )
+    seed: int = option(0, "seeds the environment and the action noise", SEED)
+
+
+@dataclass(frozen=True)
+class FAQResult:
+    """The learned policy, the last fit's parameters, and per round the fit's share of c(x)
+    that was not negative at the data's states (where the policy was kept)."""
+
+    policy: GaussianPolicy
+    theta: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    kept: tuple[float, ...]
+    env_steps: int
+
+
+def _bumps(x: np.ndarray, cfg: FAQConfig) -> np.ndarray:
+    c = np.linspace(cfg.lo, cfg.hi, cfg.centres)
+    return np.exp(-0.5 * ((x[:, None] - c[None, :]) / cfg.width) ** 2)
+
+
+def _psi(x, cfg):
+    return np.column_stack([np.ones_like(x), x, x * x, _bumps(x, cfg)])
+
+
+def _phi(x, cfg):
+    return np.column_stack([np.ones_like(x), x, _bumps(x, cfg)])
+
+
+def _fit(data: Transitions, mu, var, dt: float, rho: float, lam: float, cfg: FAQConfig):
+    """(theta, beta, gamma) from the orthogonality conditions (module docstring)."""
+    x, u, rdt, xn = data.x[:, 0], data.u[:, 0], data.rdt, data.xn[:, 0]
+    m, s2 = mu(x), var(x)
+    ph = _phi(x, cfg)
+    dJ = math.exp(-rho * dt) * _psi(xn, cfg) - _psi(x, cfg)
+    qb, qc = ph * (u - m)[:, None], ph * ((u - m) ** 2 - s2)[:, None]
+    F = np.hstack([dJ, -dt * qb, -dt * qc])  # delta = F w + y
+    y = rdt + dt * 0.5 * lam * np.log(2 * math.pi * math.e * s2)
+    xi = np.hstack([_psi(x, cfg), qb, qc])
+    w, *_ = np.linalg.lstsq(xi.T @ F, -(xi.T @ y), rcond=None)
+    k, j = _psi(x[:1], cfg).shape[1], ph.shape[1]
+    return w[:k], w[k : k + j], w[k + j :]
+
+
+def fa_q_learning(env: LQVectorEnv, config: FAQConfig | None = None) -> FAQResult:
+    """Learn the Gaussian optimum of a one-state discounted problem from ``env`` (module
+    docstring).
+
+    Raises:
+        ParameterError: an environment of more than one state or control, or not discounted.
+    """
+    cfg = config or FAQConfig()
+    n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+    if (n, m) != (1, 1) or env.objective != "discounted":
+        raise ParameterError("env", "takes a discounted problem of one state and one control")
+    ro = start(env, cfg.seed)
+    data = Transitions.empty(1, 1)
+    mu = lambda x: 0.0 * np.asarray(x, float)  # noqa: E731
+    var = lambda x: cfg.init_variance + 0.0 * np.asarray(x, float)  # noqa: E731
+    kept, per = [], max(1, cfg.steps // (cfg.rounds + 1))
+    for _ in range(cfg.rounds + 1):
+        floor = np.maximum if kept else (lambda a, b: a)
+
+        def draw(x, rng, mu=mu, var=var, floor=floor):
+            z = rng.standard_normal((x.shape[0], 1))
+            return mu(x[:, 0])[:, None] + np.sqrt(floor(var(x[:, 0]), cfg.explore_variance))[
+                :, None] * z  # fmt: skip
+
+        collect(ro, draw, per, data)
+        theta, beta, gamma = _fit(data, mu, var, env.dt, env.rho, env.lam, cfg)
+        mu, var, share = _improve(mu, var, beta, gamma, env.lam, cfg, data.x[:, 0])
+        kept.append(share)
+    policy = GaussianPolicy(
+        lambda x: mu(np.asarray(x, float)[..., 0])[..., None],
+        lambda x: var(np.asarray(x, float)[..., 0])[..., None, None],
+    )
+    return FAQResult(policy, theta, beta, gamma, tuple(kept[1:]), ro.steps)
+
+
+def _improve(mu, var, beta, gamma, lam: float, cfg: FAQConfig, xs: np.ndarray):
+    """The Gibbs policy of the fitted q, the current one where c(x) >= -lam / (2 max_variance);
+    and the share of the data's states where that happened."""
+
+    cap = -lam / (2 * cfg.max_variance)
+    lo, hi = float(np.min(xs)), float(np.max(xs))
+
+    def c(x):
+        x = np.atleast_1d(x)
+        return np.where((x >= lo) & (x <= hi), _phi(x, cfg) @ gamma, 0.0)
+
+    def new_mu(x, mu=mu):
+        x = np.atleast_1d(np.asarray(x, float))
+        cc = c(x)
+        ok = cc < cap
+        step = np.where(ok, -(_phi(x, cfg) @ beta) / (2 * np.where(ok, cc, -1.0)), 0.0)
+        return mu(x) + step
+
+    def new_var(x, var=var):
+        x = np.atleast_1d(np.asarray(x, float))
+        cc = c(x)
+        ok = cc < cap
+        return np.where(ok, -lam / (2 * np.where(ok, cc, -1.0)), var(x))
+
+    return new_mu, new_var, float(np.mean(c(xs) >= cap))

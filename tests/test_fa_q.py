@@ -1,0 +1,65 @@
+"""q-learning with function approximation (``learn/fa_q.py``): its critic recovers the value of
+a known policy on a nonlinear problem, its runs are reproducible, and it refuses what it does
+not take."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exploratory.errors import ParameterError
+from exploratory.hjb import solve_hjb
+from exploratory.learn.collect import collect, start
+from exploratory.learn.env import LQVectorEnv
+from exploratory.learn.fa_q import FAQConfig, _fit, _psi, fa_q_learning
+from exploratory.learn.transitions import Transitions
+from exploratory.model.expression_problem import problem_from_expressions
+
+REMARK1 = {
+    "drift": "-x/2 + 0.3*sin(x) + u",
+    "volatility": "0.2*x + 0.3*u",
+    "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
+    "structure": "control-affine",
+    "rho": 1,
+    "lam": 0.1,
+}
+
+
+def test_the_critic_recovers_the_value_of_a_known_policy():
+    """Transitions of the HJB optimum (50 000 steps at dt = 0.02) and that policy as the
+    target: the fitted J = theta'psi is the HJB value on [-2, 2] within 5 % of its scale (the
+    martingale condition's O(dt) bias and the features' error; a sign error in the increment
+    or in the discount would be off by the value itself)."""
+    model, _ = problem_from_expressions(REMARK1)
+    sol = solve_hjb(model, domain=(-6, 6), points=1201)
+
+    def mu(z):
+        return np.interp(z, sol.x, sol.mean)
+
+    def var(z):
+        return np.interp(z, sol.x, sol.variance)
+
+    env = LQVectorEnv(10, REMARK1, dt=0.02)
+    ro, data = start(env, 3), Transitions.empty(1, 1)
+
+    def draw(x, rng):
+        z = rng.standard_normal((x.shape[0], 1))
+        return mu(x[:, 0])[:, None] + np.sqrt(var(x[:, 0]))[:, None] * z
+
+    collect(ro, draw, 50_000, data)
+    cfg = FAQConfig()
+    theta, _, _ = _fit(data, mu, var, env.dt, env.rho, env.lam, cfg)
+    x = np.linspace(-2, 2, 81)
+    J = np.interp(x, sol.x, sol.value)
+    assert np.max(np.abs(_psi(x, cfg) @ theta - J)) < 0.05 * np.max(np.abs(J))
+
+
+def test_a_run_is_reproducible_and_refuses_more_states():
+    cfg = FAQConfig(steps=2000, rounds=2, seed=4)
+    a = fa_q_learning(LQVectorEnv(10, REMARK1, dt=0.05), cfg)
+    b = fa_q_learning(LQVectorEnv(10, REMARK1, dt=0.05), cfg)
+    assert np.array_equal(a.theta, b.theta) and a.env_steps == b.env_steps
+    two = {**REMARK1, "states": 2, "drift": ["-x1 + u", "-x2"], "volatility": [["0.3"], ["0.3"]],
+           "reward": "-(x1**2 + x2**2 + u**2)"}  # fmt: skip
+    with pytest.raises(ParameterError, match="env"):
+        fa_q_learning(LQVectorEnv(4, two, dt=0.05), cfg)
