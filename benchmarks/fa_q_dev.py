@@ -49,13 +49,7 @@ def _gaps(spec: dict) -> list[dict]:
     for steps in BUDGETS:
         for seed in SEEDS:
             res = fa_q_learning(LQVectorEnv(10, spec, dt=0.05), FAQConfig(steps=steps, seed=seed))
-            pol = res.policy
-            J = gaussian_policy_value(
-                model,
-                lambda z, p=pol: np.asarray(p.mean(z[:, None]), float).reshape(-1),
-                lambda z, p=pol: np.asarray(p.cov(z[:, None]), float).reshape(-1),
-                x,
-            )
+            J = gaussian_policy_value(model, res.mean, res.variance, x)
             gap = float(np.mean((sol.value - J)[inner]) / np.mean((sol.value - J0)[inner]))
             rows.append({"steps": steps, "seed": seed, "gap": gap})
             print(steps, seed, f"{gap:.4f}", flush=True)

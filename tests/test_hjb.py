@@ -372,3 +372,24 @@ def test_a_grid_too_coarse_is_refused_with_the_points_it_needs(tmp_path, capsys)
             assert need > points
             points = need + (need % 2 == 0)
     assert points > 5 and sol.error_estimate < 1e-4
+
+
+def test_the_value_of_a_gaussian_policy_on_the_grid():
+    """hjb.gaussian_policy_value: the HJB optimum's own value is v (one policy-evaluation step
+    at the fixed point), and a linear policy's on an LQ problem is the moment equations'."""
+    from exploratory import LinearGaussianPolicy, LQProblem, evaluate_policy
+    from exploratory.hjb import gaussian_policy_value
+    from exploratory.testing.examples import remark1_problem
+
+    m = remark1_problem()
+    sol = solve_hjb(m, domain=(-6, 6), points=1601)
+    J = gaussian_policy_value(m, lambda x: np.interp(x, sol.x, sol.mean),
+                              lambda x: np.interp(x, sol.x, sol.variance), sol.x)  # fmt: skip
+    assert np.max(np.abs(J - sol.value)[np.abs(sol.x) <= 3]) < 1e-10
+    p = LQProblem(A=-0.5, B=1, C=0.2, D=0.3, M=1, R=0, N=1, P=0, Q=0, rho=1, lam=0.1)
+    x = np.linspace(-6, 6, 801)
+    J = gaussian_policy_value(p, lambda x: -0.3 * x + 0.1, lambda x: 0.2 + 0 * x, x)
+    assert (
+        np.max(np.abs(J - evaluate_policy(p, LinearGaussianPolicy(-0.3, 0.1, 0.2)).value(x)))
+        < 1e-10
+    )

@@ -31,6 +31,7 @@ collect ``steps / rounds`` steps each with the current mean and the variance rai
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -68,10 +69,13 @@ class FAQConfig:
 
 @dataclass(frozen=True)
 class FAQResult:
-    """The learned policy, the last fit's parameters, and per round the fit's share of c(x)
-    that was not negative at the data's states (where the policy was kept)."""
+    """The learned policy (also as its mean and variance, functions of 1-D arrays of states),
+    the last fit's parameters, and per round the share of the data's states where the policy
+    was kept."""
 
     policy: GaussianPolicy
+    mean: Callable[[np.ndarray], np.ndarray]
+    variance: Callable[[np.ndarray], np.ndarray]
     theta: np.ndarray
     beta: np.ndarray
     gamma: np.ndarray
@@ -139,7 +143,7 @@ def fa_q_learning(env: LQVectorEnv, config: FAQConfig | None = None) -> FAQResul
         lambda x: mu(np.asarray(x, float)[..., 0])[..., None],
         lambda x: var(np.asarray(x, float)[..., 0])[..., None, None],
     )
-    return FAQResult(policy, theta, beta, gamma, tuple(kept[1:]), ro.steps)
+    return FAQResult(policy, mu, var, theta, beta, gamma, tuple(kept[1:]), ro.steps)
 
 
 def _improve(mu, var, beta, gamma, lam: float, cfg: FAQConfig, xs: np.ndarray):
