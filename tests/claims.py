@@ -447,6 +447,16 @@ def _hjb2d_row(points: int) -> str:
     )
 
 
+def _faq(steps: int) -> str:
+    """Per development problem, the runs within 2 % of the gap at ``steps``."""
+    probs = load("fa_q_dev.json")["problems"]
+    parts = []
+    for name, rows in probs.items():
+        g = [r["gap"] for r in rows if r["steps"] == steps]
+        parts.append(f"{sum(0 <= v <= 0.02 for v in g)} of {len(g)} on {name}")
+    return " and ".join(parts)
+
+
 CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     # the Riccati solver (riccati_scale.json)
     "carex19-error": (_carex(19, "error"), sci(1)),
@@ -511,6 +521,9 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "reproduce-ergodic-table": (_reproduce_ergodic_table, str),
     "reproduce-ergodic-errors": (_reproduce_ergodic_errors, str),
     "reproduce-ergodic-verdict": (lambda: _reproduce_ergodic()["verdict"], str),
+    # q-learning with function approximation, development (fa_q_dev.json)
+    "faq-100k": (lambda: _faq(100_000), str),
+    "faq-30k": (lambda: _faq(30_000), str),
     # the two-state HJB solver (hjb2d_accuracy.json)
     "hjb2d-order": (lambda: _hjb2d("manufactured")["order"], fixed(2)),
     "hjb2d-121": (lambda: _hjb2d_row(121), str),
