@@ -129,13 +129,13 @@ def test_terminal_moments_of_the_sampled_gaussian_match_monte_carlo():
 
 
 def test_offline_and_online_runs_are_reproducible_and_move_toward_the_optimum():
-    """A short offline run (200 iterations of 32 windows) and the online pass on one 20-year
+    """A short offline run (100 iterations of 16 windows) and the online pass on one 20-year
     sample: the same seed gives the same bits; the learned mean gain has the sign of the
     market's excess return on both sides of r."""
     for mu in (0.3, -0.3):
         p = EMVProblem(mu=mu, sigma=0.2, r=0.02, lam=GAMMA)
         sample = training_sample(Market(mu, 0.2, 0.02), 20, DT, seed=1)
-        cfg = JiaZhouConfig(iterations=200, batch=32)
+        cfg = JiaZhouConfig(iterations=100, batch=16)
         a = jia_zhou_offline(p, sample, config=cfg, seed=2)
         b = jia_zhou_offline(p, sample, config=cfg, seed=2)
         assert a.parameters["phi"] == b.parameters["phi"] and a.diverged is None

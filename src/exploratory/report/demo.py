@@ -830,7 +830,7 @@ def published_ergodic(p: LQProblem, out: Path, quick: bool) -> Section:
     parameters against phi*."""
     q = LQProblem(**PUBLISHED_PROBLEM, objective="ergodic")
     sol = solve(q)
-    T = 1e5 if quick else 1e6
+    T = 3e4 if quick else 1e6
     res = ergodic_actor_critic(q, ErgodicACConfig(T=T, record=200), seed=0)
     omni = sol.classical.average_reward
     less = omni - sol.exploration_cost
