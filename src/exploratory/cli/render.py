@@ -357,12 +357,19 @@ def reproduce_text(report: Any) -> str:
         f"{'mu':>6} {'sigma':>6} | {'mean (sd)':>15} {'variance':>9} {'Sharpe (sd)':>15} | "
         f"{'published':>22} | verdict",
     ]
+    beside = all("beside" in c for c in out["cells"])
+    if beside:
+        lines[-1] += " | beside: martingale / plug-in / limit / omniscient Sharpe"
     for c in out["cells"]:
         mean, var, sharpe, pub = cell_figures(c)
         lines.append(
             f"{c['mu']:>6g} {c['sigma']:>6g} | {mean:>15} {var:>9} {sharpe:>15} | {pub:>22} | "
             f"{c['verdict']}"
         )
+        if beside:
+            b = c["beside"]
+            lines[-1] += (f" | {b['martingale']['sharpe']:.4g} / {b['plug_in']['sharpe']:.4g} / "
+                          f"{b['limit_sharpe']:.4g} / {b['omniscient']['sharpe']:.4g}")  # fmt: skip
     lines.append(f"\n{out['met']} of {out['of']} cells met ({out['seconds']:.1f} s)")
     return "\n".join(lines)
 
