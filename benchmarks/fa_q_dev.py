@@ -27,12 +27,11 @@ from exploratory.hjb import gaussian_policy_value, solve_hjb  # noqa: E402
 from exploratory.learn.env import LQVectorEnv  # noqa: E402
 from exploratory.learn.fa_q import FAQConfig, fa_q_learning  # noqa: E402
 from exploratory.model.expression_problem import problem_from_expressions  # noqa: E402
+from exploratory.testing.examples import REMARK1_CONFIG  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 PROBLEMS = {
-    "remark1": {"drift": "-x/2 + 0.3*sin(x) + u", "volatility": "0.2*x + 0.3*u",
-                "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
-                "structure": "control-affine", "rho": 1, "lam": 0.1},
+    "remark1": REMARK1_CONFIG,
     "double-well": {"drift": "x - x**3 + u", "volatility": "0.5",
                     "reward": "-(0.5*x**2 + 0.5*u**2)", "structure": "control-affine",
                     "rho": 1, "lam": 0.1},

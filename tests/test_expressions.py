@@ -15,16 +15,9 @@ from exploratory.hjb import solve_hjb
 from exploratory.model.diffusion import ControlledDiffusion, ControlLQProblem
 from exploratory.model.expression_problem import problem_from_expressions
 from exploratory.model.expressions import Expression
-from exploratory.testing.examples import remark1_problem
+from exploratory.testing.examples import REMARK1_CONFIG, remark1_problem
 
-REMARK1 = {
-    "drift": "-x/2 + 0.3*sin(x) + u",
-    "volatility": "0.2*x + 0.3*u",
-    "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
-    "structure": "control-affine",
-    "rho": 1,
-    "lam": 0.1,
-}
+REMARK1 = REMARK1_CONFIG
 
 
 @pytest.mark.parametrize(

@@ -14,15 +14,9 @@ from exploratory.learn.env import LQVectorEnv
 from exploratory.learn.fa_q import FAQConfig, _fit, _psi, fa_q_learning
 from exploratory.learn.transitions import Transitions
 from exploratory.model.expression_problem import problem_from_expressions
+from exploratory.testing.examples import REMARK1_CONFIG
 
-REMARK1 = {
-    "drift": "-x/2 + 0.3*sin(x) + u",
-    "volatility": "0.2*x + 0.3*u",
-    "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
-    "structure": "control-affine",
-    "rho": 1,
-    "lam": 0.1,
-}
+REMARK1 = REMARK1_CONFIG
 
 
 def test_the_critic_recovers_the_value_of_a_known_policy():

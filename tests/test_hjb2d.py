@@ -10,16 +10,13 @@ import pytest
 from exploratory.hjb import solve_hjb, solve_hjb_2d
 from exploratory.hjb.solver2d import gaussian_hamiltonian_2d
 from exploratory.model.expression_problem import problem_from_expressions
-from exploratory.testing.examples import manufactured_derivatives_2d, manufactured_problem_2d
+from exploratory.testing.examples import (
+    REMARK1_CONFIG,
+    manufactured_derivatives_2d,
+    manufactured_problem_2d,
+)
 
-REMARK1 = {
-    "drift": "-x/2 + 0.3*sin(x) + u",
-    "volatility": "0.2*x + 0.3*u",
-    "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
-    "structure": "control-affine",
-    "rho": 1,
-    "lam": 0.1,
-}
+REMARK1 = REMARK1_CONFIG
 
 
 @pytest.mark.parametrize("m, d, seed", [(1, 1, 3), (2, 1, 4), (1, 2, 5), (3, 2, 7)])

@@ -101,6 +101,17 @@ def remark1_problem(state_dependent_r2: bool = True) -> ControlLQProblem:
     )
 
 
+#: :func:`remark1_problem` as an expression config (``docs/hjb.md``).
+REMARK1_CONFIG = {
+    "drift": "-x/2 + 0.3*sin(x) + u",
+    "volatility": "0.2*x + 0.3*u",
+    "reward": "(-0.5 - 0.3*tanh(x)**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))",
+    "structure": "control-affine",
+    "rho": 1,
+    "lam": 0.1,
+}
+
+
 def manufactured_problem() -> tuple[ControlLQProblem, Callable[[np.ndarray], np.ndarray]]:
     """(problem, v_star): :func:`remark1_problem` with r2 = -1/2 and a source added to r0,
     chosen so that v_star(x) = -0.4 x^2 + 0.3 sin x + 0.2 cos 0.7x (not a polynomial) solves
