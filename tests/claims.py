@@ -457,6 +457,20 @@ def _faq(steps: int) -> str:
     return " and ".join(parts)
 
 
+def _ergodic_steps_ac() -> str:
+    """Algorithm 3's steps to 1 % of the gap, per trajectory (or 'not within' and its gap)."""
+    out = []
+    for a in load("ergodic_steps.json")["algorithm3"]:
+        out.append(f"{a['steps']:,}" if a["steps"] is not None
+                   else f"not within 1 % ({100 * a['gap_at_end']:.1f} % left)")  # fmt: skip
+    return ", ".join(out)
+
+
+def _ergodic_steps_q(steps: int) -> str:
+    g = [r["gap"] for r in load("ergodic_steps.json")["q_learning"] if r["steps"] == steps]
+    return f"{sum(v <= 0.01 for v in g)} of {len(g)}"
+
+
 CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     # the Riccati solver (riccati_scale.json)
     "carex19-error": (_carex(19, "error"), sci(1)),
@@ -521,6 +535,9 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "reproduce-ergodic-table": (_reproduce_ergodic_table, str),
     "reproduce-ergodic-errors": (_reproduce_ergodic_errors, str),
     "reproduce-ergodic-verdict": (lambda: _reproduce_ergodic()["verdict"], str),
+    # steps to 1 % of the gap on Jia & Zhou's ergodic problem (ergodic_steps.json)
+    "ergodic-steps-ac": (_ergodic_steps_ac, str),
+    "ergodic-steps-q-2000": (lambda: _ergodic_steps_q(2000), str),
     # q-learning with function approximation, development (fa_q_dev.json)
     "faq-100k": (lambda: _faq(100_000), str),
     "faq-30k": (lambda: _faq(30_000), str),
