@@ -2,9 +2,10 @@
 beyond LQ that it never saw (``testing/nonlinear_family.py``), scored exactly against the HJB
 optimum.
 
-Run:  python benchmarks/fa_q_family.py [--split test|confirm|confirm2|ergodic|finite] [--runs 4]
-          [--steps 100000]
-Writes benchmarks/results/fa_q_family_<split>.{json,md}.
+Run:  python benchmarks/fa_q_family.py [--split test|confirm|confirm2|ergodic|finite|confirm3|
+          finite2|ergodic2] [--runs 4] [--steps 100000] [--q-form free|generator]
+Writes benchmarks/results/fa_q_family_<split>.{json,md}, or fa_q_family_<split>_generator
+with ``--q-form generator``.
 
 The splits, five problems of each kind (double well, cubic drift with control-dependent noise,
 state-dependent volatility): ``test``, problems 0-14, fixed at the commit that added this
@@ -47,6 +48,17 @@ protocol; the gap left per run is that of the value at t = 0 over X0 ~ U(-2, 2)
 (``learn.grid_scoring.grid_finite_score``), against the finite-horizon HJB optimum on 801
 points of [-8, 8] and 200 time steps, whose own error is the largest change of v(0, .) on
 [-2, 2] when the grid and the time step are both halved.
+
+**The generator form's splits** (``--q-form generator``, q's u-part written through J's
+derivatives, the rewards' u-part read off and the dynamics' fitted; ``learn/fa_generator.py``):
+``confirm3``, problems 45-59 (discounted, kept unused for the next change of the discounted
+learner), ``finite2``, problems 90-104 (the finite split's form), and ``ergodic2``, problems
+105-119 (the ergodic split's form), all three fixed with the generator form, before its first
+run on any of them. Its development: the fit from the optimum's own transitions on problems 1,
+2, 4 and 5 (``fa_q_finite_diagnosis.py --q-form generator``), which prompted fitting the
+dynamics' parts free of u on psi and their u-parts on (1, x, x^2), and problems 0-14 of the
+(development) test split in the finite split's form, two runs each (seeds 1000 * problem + 500
++ run), beside the free form on the same streams. The same protocol.
 """
 
 from __future__ import annotations
@@ -70,7 +82,8 @@ from exploratory.testing.nonlinear_family import nonlinear_problem  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 SPLITS = {"test": range(0, 15), "confirm": range(15, 30), "confirm2": range(30, 45),
-          "ergodic": range(60, 75), "finite": range(75, 90)}  # fmt: skip
+          "ergodic": range(60, 75), "finite": range(75, 90), "confirm3": range(45, 60),
+          "finite2": range(90, 105), "ergodic2": range(105, 120)}  # fmt: skip
 
 
 def _ergodic(cfg: dict) -> dict:
@@ -86,10 +99,11 @@ def _finite(cfg: dict) -> dict:
 
 
 #: The splits whose problems are the family's in another setting (module docstring).
-SETTING_OF_SPLIT = {"ergodic": _ergodic, "finite": _finite}
+SETTING_OF_SPLIT = {"ergodic": _ergodic, "finite": _finite, "ergodic2": _ergodic,
+                    "finite2": _finite}  # fmt: skip
 
 
-def _setting_rows(i: int, runs: int, steps: int, split: str) -> dict:
+def _setting_rows(i: int, runs: int, steps: int, split: str, q_form: str) -> dict:
     """A problem's runs in the split's setting, scored as ``exploratory learn`` scores it
     (``tasks.learn_diffusion.SETTINGS``)."""
     cfg = nonlinear_problem(i)
@@ -101,7 +115,7 @@ def _setting_rows(i: int, runs: int, steps: int, split: str) -> dict:
     gaps = []
     for r in range(runs):
         res = fa_q_learning(LQVectorEnv(10, cfg, dt=0.05),
-                            FAQConfig(steps=steps, seed=1000 * i + r))  # fmt: skip
+                            FAQConfig(steps=steps, seed=1000 * i + r, q_form=q_form))  # fmt: skip
         score = how.score(model, setting, sol, *how.policy(res))
         gaps.append(score.gap_left)
         print(i, kind, r, f"{gaps[-1]:.4f}", flush=True)
@@ -109,7 +123,7 @@ def _setting_rows(i: int, runs: int, steps: int, split: str) -> dict:
             "trivial_gap": score.reference_regret, "gaps": gaps}  # fmt: skip
 
 
-def _problem_rows(i: int, runs: int, steps: int) -> dict:
+def _problem_rows(i: int, runs: int, steps: int, q_form: str) -> dict:
     cfg = nonlinear_problem(i)
     kind = cfg.pop("kind")
     model, _ = problem_from_expressions(cfg)
@@ -121,7 +135,7 @@ def _problem_rows(i: int, runs: int, steps: int) -> dict:
     gaps = []
     for r in range(runs):
         res = fa_q_learning(LQVectorEnv(10, cfg, dt=0.05),
-                            FAQConfig(steps=steps, seed=1000 * i + r))  # fmt: skip
+                            FAQConfig(steps=steps, seed=1000 * i + r, q_form=q_form))  # fmt: skip
         score = grid_score(model, sol, res.mean, res.variance)
         gaps.append(score.gap_left)
         print(i, kind, r, f"{gaps[-1]:.4f}", flush=True)
@@ -134,19 +148,22 @@ def main() -> None:
     ap.add_argument("--split", default="test", choices=tuple(SPLITS))
     ap.add_argument("--runs", type=int, default=4)
     ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--q-form", default="free", choices=("free", "generator"))
     a = ap.parse_args()
     if a.split in SETTING_OF_SPLIT:
-        rows = [_setting_rows(i, a.runs, a.steps, a.split) for i in SPLITS[a.split]]
+        rows = [_setting_rows(i, a.runs, a.steps, a.split, a.q_form) for i in SPLITS[a.split]]
     else:
-        rows = [_problem_rows(i, a.runs, a.steps) for i in SPLITS[a.split]]
+        rows = [_problem_rows(i, a.runs, a.steps, a.q_form) for i in SPLITS[a.split]]
     gaps = [g for r in rows for g in r["gaps"]]
     within = sum(0 <= g <= 0.02 for g in gaps)
     data = {"code_commit": code_commit(), "machine": machine(), "split": a.split,
-            "runs": a.runs, "steps": a.steps, "rows": rows,
+            "q_form": a.q_form, "runs": a.runs, "steps": a.steps, "rows": rows,
             "within_2pct": within, "total": len(gaps)}  # fmt: skip
+    flag = "" if a.q_form == "free" else f" --q-form {a.q_form}"
     lines = [
         f"# q-learning with function approximation on the nonlinear family, split {a.split}", "",
-        f"`python benchmarks/fa_q_family.py --split {a.split} --runs {a.runs} --steps {a.steps}` "
+        f"`python benchmarks/fa_q_family.py --split {a.split} --runs {a.runs} --steps {a.steps}"
+        f"{flag}` (q's {a.q_form} form) "
         f"at {data['code_commit']}, {data['machine']['date']}. Gap left per run; a run is "
         "within 2 % when its gap is in [0, 0.02] (a negative gap, which no policy has, is the "
         "grid evaluation failing and counts as a miss).", "",
@@ -160,7 +177,8 @@ def main() -> None:
             + f" | {ok} of {len(r['gaps'])} |"
         )
     lines += ["", f"Within 2 %: {within} of {len(gaps)} runs."]
-    save(RESULTS / f"fa_q_family_{a.split}", data, "\n".join(lines) + "\n")
+    tag = "" if a.q_form == "free" else f"_{a.q_form}"
+    save(RESULTS / f"fa_q_family_{a.split}{tag}", data, "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """Why the finite-horizon function-approximation learner misses (``docs/learning.md``): its fit
 from the optimum's own transitions, on development problems, against the HJB optimum.
 
-Run:  python benchmarks/fa_q_finite_diagnosis.py
-Writes benchmarks/results/fa_q_finite_diagnosis.{json,md}.
+Run:  python benchmarks/fa_q_finite_diagnosis.py [--q-form free|generator]
+Writes benchmarks/results/fa_q_finite_diagnosis.{json,md} (the free form, the learner's
+default), or fa_q_finite_diagnosis_generator.{json,md}.
 
 For problems 1, 2, 4 and 5 of the nonlinear family (development problems of its test split),
 in the finite-horizon form of the ``finite`` split (T = 1, h = -x^2 / 2) and in their own
@@ -23,6 +24,7 @@ and its mean step is -b / (2c).
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -33,7 +35,8 @@ from _machine import code_commit, machine, save  # noqa: E402
 
 from exploratory.learn.collect import collect, start  # noqa: E402
 from exploratory.learn.env import LQVectorEnv  # noqa: E402
-from exploratory.learn.fa_q import FAQConfig, _fit, _kron, _legendre, _phi, _psi  # noqa: E402
+from exploratory.learn.fa_features import kron, legendre, psi  # noqa: E402
+from exploratory.learn.fa_q import FAQConfig, _fit  # noqa: E402
 from exploratory.learn.transitions import Transitions  # noqa: E402
 from exploratory.tasks.learn_diffusion import setting_of  # noqa: E402
 from exploratory.testing.nonlinear_family import nonlinear_problem  # noqa: E402
@@ -61,7 +64,7 @@ def _policy(opt, finite: bool):
     return mv
 
 
-def _errors(cfg: dict, finite: bool) -> list[dict]:
+def _errors(cfg: dict, finite: bool, q_form: str) -> list[dict]:
     how = setting_of(cfg)
     model, setting = how.read(cfg)
     opt, _ = how.optimum(model, setting)
@@ -74,30 +77,30 @@ def _errors(cfg: dict, finite: bool) -> list[dict]:
         return m[:, None] + np.sqrt(v)[:, None] * rng.standard_normal((x.shape[0], 1))
 
     collect(ro, draw, 50_000, data)
-    fc = FAQConfig()
-    theta, _, gamma = _fit(data, mv, env.dt, env.rho, env.lam, fc, False,
-                           1.0 if finite else None)  # fmt: skip
+    fc = FAQConfig(q_form=q_form)
+    fit = _fit(data, mv, env.dt, env.rho, env.lam, fc, False, 1.0 if finite else None)
     rows = []
     for t in TIMES if finite else (None,):
         at = np.abs(data.x[:, 1] - t) < 0.5 * env.dt if finite else slice(None)
         seen = data.x[at, 0]
-        grid = _slice_errors(fc, theta, gamma, opt, env.lam, t, XS)
-        on = _slice_errors(fc, theta, gamma, opt, env.lam, t, seen, "data_")
+        grid = _slice_errors(fc, fit, mv, opt, env.lam, t, XS)
+        on = _slice_errors(fc, fit, mv, opt, env.lam, t, seen, "data_")
         span = [float(q) for q in np.quantile(seen, [0.03, 0.97])]
         rows.append({"t": t, **grid, **on, "data_range": span})
     return rows
 
 
-def _slice_errors(fc, theta, gamma, opt, lam, t, xs, prefix: str = "") -> dict:
+def _slice_errors(fc, fit, mv, opt, lam, t, xs, prefix: str = "") -> dict:
     """The critic's and the curvature's relative errors at the states ``xs`` (at time t on a
     finite horizon, t None otherwise): the largest on the grid of [-2, 2]; root mean square
     over the data's states (``prefix`` "data_")."""
     if t is None:
-        J, c = _psi(xs, fc) @ theta, _phi(xs, fc) @ gamma
+        J, (_, c) = psi(xs, fc) @ fit.theta, fit.coef(xs, (), mv(xs)[0])
         v, var = np.interp(xs, opt.x, opt.value), np.interp(xs, opt.x, opt.variance)
     else:
-        L = _legendre(np.full(xs.shape, t), 1.0, fc)
-        J, c = _kron(L, _psi(xs, fc)) @ theta, _kron(L, _phi(xs, fc)) @ gamma
+        ts = np.full(xs.shape, t)
+        J = kron(legendre(ts, 1.0, fc), psi(xs, fc)) @ fit.theta
+        _, c = fit.coef(xs, (ts,), mv(xs, ts)[0])
         k = int(round(t / opt.t[-1] * (opt.t.size - 1)))
         v, var = np.interp(xs, opt.x, opt.value[k]), np.interp(xs, opt.x, opt.variance[k])
     cstar = -lam / (2 * var)
@@ -111,19 +114,24 @@ def _slice_errors(fc, theta, gamma, opt, lam, t, xs, prefix: str = "") -> dict:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--q-form", default="free", choices=("free", "generator"))
+    q_form = ap.parse_args().q_form
     out = {}
     for i in PROBLEMS:
         cfg = nonlinear_problem(i)
         kind = cfg.pop("kind")
         finite = {**cfg, "horizon": 1.0, "terminal": "-0.5*x**2"}
-        out[str(i)] = {"kind": kind, "finite": _errors(finite, True),
-                       "discounted": _errors(cfg, False)}  # fmt: skip
+        out[str(i)] = {"kind": kind, "finite": _errors(finite, True, q_form),
+                       "discounted": _errors(cfg, False, q_form)}  # fmt: skip
         print(i, out[str(i)], flush=True)
-    data = {"code_commit": code_commit(), "machine": machine(), "problems": out}
+    data = {"code_commit": code_commit(), "machine": machine(), "q_form": q_form,
+            "problems": out}  # fmt: skip
+    flag = "" if q_form == "free" else f" --q-form {q_form}"
     lines = [
         "# The function-approximation learner's fit from the optimum's transitions", "",
-        f"`python benchmarks/fa_q_finite_diagnosis.py` at {data['code_commit']}, "
-        f"{data['machine']['date']}. Relative errors on [-2, 2].", "",
+        f"`python benchmarks/fa_q_finite_diagnosis.py{flag}` at {data['code_commit']}, "
+        f"{data['machine']['date']}. q's {q_form} form. Relative errors on [-2, 2].", "",
         "| problem | kind | setting | t | critic error | curvature error | on the data: critic "
         "| curvature | the data's states (3-97 %) |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -136,7 +144,8 @@ def main() -> None:
                 on = (f"{row['data_critic_error']:.3f} | {row['data_curvature_error']:.2f} | "
                       f"[{row['data_range'][0]:.2f}, {row['data_range'][1]:.2f}]")  # fmt: skip
                 lines.append(f"| {i} | {r['kind']} | {setting} | {t} | {err} | {on} |")
-    save(RESULTS / "fa_q_finite_diagnosis", data, "\n".join(lines) + "\n")
+    name = "fa_q_finite_diagnosis" + ("" if q_form == "free" else f"_{q_form}")
+    save(RESULTS / name, data, "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

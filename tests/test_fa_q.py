@@ -4,6 +4,8 @@ not take."""
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,9 @@ from exploratory.errors import ParameterError
 from exploratory.hjb import solve_hjb, solve_hjb_ergodic
 from exploratory.learn.collect import collect, start
 from exploratory.learn.env import LQVectorEnv
-from exploratory.learn.fa_q import FAQConfig, _fit, _improve, _phi, _psi, fa_q_learning
+from exploratory.learn.fa_features import phi as _phi
+from exploratory.learn.fa_features import psi as _psi
+from exploratory.learn.fa_q import FAQConfig, _fit, _improve, fa_q_learning, free_coef
 from exploratory.learn.transitions import Transitions
 from exploratory.model.expression_problem import ergodic_from_expressions, problem_from_expressions
 from exploratory.testing.examples import REMARK1_CONFIG
@@ -20,8 +24,8 @@ from exploratory.testing.nonlinear_family import KINDS, nonlinear_problem
 REMARK1 = REMARK1_CONFIG
 
 
-def _transitions_of(sol, config: dict):
-    """50 000 transitions at dt = 0.02 of the HJB solution's Gibbs policy on the config's
+def _transitions_of(sol, config: dict, steps: int = 50_000):
+    """``steps`` transitions at dt = 0.02 of the HJB solution's Gibbs policy on the config's
     environment: (env, transitions, the policy as x -> (mean, variance))."""
 
     def mv(z):
@@ -34,7 +38,7 @@ def _transitions_of(sol, config: dict):
         m, v = mv(x[:, 0])
         return m[:, None] + np.sqrt(v)[:, None] * rng.standard_normal((x.shape[0], 1))
 
-    collect(ro, draw, 50_000, data)
+    collect(ro, draw, steps, data)
     return env, data, mv
 
 
@@ -47,7 +51,7 @@ def test_the_critic_recovers_the_value_of_a_known_policy():
     sol = solve_hjb(model, domain=(-6, 6), points=1201)
     env, data, mv = _transitions_of(sol, REMARK1)
     cfg = FAQConfig()
-    theta, _, _ = _fit(data, mv, env.dt, env.rho, env.lam, cfg)
+    theta = _fit(data, mv, env.dt, env.rho, env.lam, cfg).theta
     x = np.linspace(-2, 2, 81)
     J = np.interp(x, sol.x, sol.value)
     assert np.max(np.abs(_psi(x, cfg) @ theta - J)) < 0.05 * np.max(np.abs(J))
@@ -64,7 +68,7 @@ def test_the_ergodic_critic_recovers_the_average_and_the_relative_value():
     env, data, mv = _transitions_of(sol, cfg_e)
     assert env.objective == "ergodic" and env.rho == 0.0
     cfg = FAQConfig()
-    theta, _, _ = _fit(data, mv, env.dt, 0.0, env.lam, cfg, True)
+    theta = _fit(data, mv, env.dt, 0.0, env.lam, cfg, True).theta
     assert abs(theta[0] - sol.average) < 0.02 * abs(sol.average)
     x = np.linspace(-2, 2, 81)
     v = np.interp(x, sol.x, sol.value)
@@ -112,7 +116,7 @@ def test_the_improvement_stays_in_its_trust_region():
     def mv(x):
         return 0.0 * x, 0.5 + 0.0 * x
 
-    new, kept = _improve(mv, beta, gamma, 0.1, cfg, xs)
+    new, kept = _improve(mv, free_coef(beta, gamma, cfg, None), 0.1, cfg, xs)
     m, v = new(xs)
     kl = 0.5 * (v / 0.5 + m**2 / 0.5 - 1 + np.log(0.5 / v))
     assert kept == 0.0 and np.all(kl <= cfg.max_kl + 1e-12) and np.all(m > 0.1)
@@ -134,10 +138,60 @@ def test_the_improvement_is_held_beyond_the_data():
     def mv(x):
         return 0.0 * x, 1.0 + 0.0 * x
 
-    new, _ = _improve(mv, beta, gamma, 0.1, cfg, xs)
+    new, _ = _improve(mv, free_coef(beta, gamma, cfg, None), 0.1, cfg, xs)
     hi = np.quantile(xs, 1 - cfg.coverage)
     m_end, v_end = new(np.array([hi]))
     m, v = new(np.array([2.5, 3.0, 10.0]))
     np.testing.assert_array_equal(m, m_end[0])
     np.testing.assert_array_equal(v, v_end[0])
     assert m_end[0] < -0.2 and v_end[0] < 1.0  # a step was taken at the end
+
+
+#: A Remark-1 problem whose u-parts lie in the generator form's features (1, x, x^2):
+#: r1 = -0.1 x, r2 = -(0.5 + 0.1 x^2), b1 = 1, sigma^2 = 0.04 x^2 + 0.12 x u + 0.09 u^2.
+GENERATOR = {**REMARK1, "reward": "-(0.5 + 0.1*x**2)*u**2 - 0.1*x*u - (x**2/2 + 0.2*cos(x))"}
+
+
+@cache
+def _generator_fit():
+    """The generator form's fit from 200 000 transitions of the HJB optimum, once for the
+    tests that read it (one xdist group)."""
+    model, _ = problem_from_expressions(GENERATOR)
+    sol = solve_hjb(model, domain=(-6, 6), points=1201)
+    env, data, mv = _transitions_of(sol, GENERATOR, 200_000)
+    cfg = FAQConfig(q_form="generator")
+    return sol, env, mv, cfg, _fit(data, mv, env.dt, env.rho, env.lam, cfg)
+
+
+@pytest.mark.xdist_group("fa_q_generator")
+def test_the_generator_form_reads_the_rewards_and_fits_the_dynamics():
+    """The reward's u-part is read off the noise-free rewards to round-off; the drift's
+    u-slope and the noise's u-parts are the problem's within what 50 000 transitions allow (a
+    slice of the wrong coefficients, or the reward's r0 taken for r1, is off by O(1)); the
+    data are 200 000 transitions of the HJB optimum at dt = 0.02."""
+    *_, cfg, fit = _generator_fit()
+    x = np.linspace(-1, 1, 21)
+    r1, r2, b1, a1, a2 = fit.generator.at(x, cfg)
+    np.testing.assert_allclose(r1, -0.1 * x, atol=1e-9)
+    np.testing.assert_allclose(r2, -(0.5 + 0.1 * x**2), atol=1e-9)
+    assert np.max(np.abs(b1 - 1.0)) < 0.1
+    assert np.max(np.abs(a1 - 0.12 * x)) < 0.03 and np.max(np.abs(a2 - 0.09)) < 0.03
+    assert fit.beta.size == 0 and fit.gamma.size == 0
+
+
+@pytest.mark.xdist_group("fa_q_generator")
+def test_the_generator_forms_improvement_of_the_optimum_is_the_optimum():
+    """Policy improvement leaves the optimum where it is: from 200 000 transitions of the HJB
+    optimum, the Gibbs policy of the generator form's q is the optimum's on [-1.5, 1.5] (the
+    data's 3 % and 97 % quantiles), its variance within 2 % (the free form's is off by up to
+    4 % from the same data) and its mean within 6 % of the mean's largest value: the error of
+    the drift's u-slope fitted from the data, largest at the edge (without J_x b1 in the slope
+    the mean is off by the mean itself)."""
+    sol, env, mv, cfg, fit = _generator_fit()
+    x = np.linspace(-1.5, 1.5, 31)
+    m0, _ = mv(x)
+    b, c = fit.coef(x, (), m0)
+    mean, var = m0 - b / (2 * c), -env.lam / (2 * c)
+    v_star, m_star = np.interp(x, sol.x, sol.variance), np.interp(x, sol.x, sol.mean)
+    assert np.max(np.abs(var / v_star - 1)) < 0.02
+    assert np.max(np.abs(mean - m_star)) < 0.06 * np.max(np.abs(m_star))

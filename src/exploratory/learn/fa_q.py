@@ -42,7 +42,13 @@ is noisy), and the policy played there would otherwise stay the first one, N(0,
 ``init_variance``), from which the optimum's mean can be far where the optimal feedback is
 strong; the value from X0 in [-2, 2] pays for it whenever the noise carries the state there.
 
-**The features** (the core's numpy only): psi = (1, x, x^2, Gaussian bumps at ``centres``
+**The generator form** (``q_form = "generator"``, ``fa_generator.py``) writes q's u-part
+through J's derivatives, with the reward's u-part read off the rewards and the drift's and
+the noise's fitted, so that the conditions fit J alone (test functions psi(x)) and the
+weights are functions of the state; the improvement is the same. The free form is the
+default.
+
+**The features** (``fa_features.py``, the core's numpy only): psi = (1, x, x^2, Gaussian bumps at ``centres``
 equally spaced points of [lo, hi] with width ``width``), phi = (1, x, the same bumps). Rounds
 collect ``steps / rounds`` steps each with the current mean and the variance raised to at least
 ``explore_variance``. The learner reads only the environment's public API.
@@ -62,6 +68,8 @@ from ..errors import ParameterError
 from ..model.policy import GaussianPolicy
 from ..options import SEED, count, option, positive, tail_share
 from .collect import collect, start
+from .fa_features import design, dynamics_fit, kron, legendre, phi
+from .fa_generator import Generator, generator_coef, generator_system, read_generator
 from .result import Progress
 from .transitions import Transitions
 
@@ -96,14 +104,21 @@ class FAQConfig:
         3, "finite horizon: the degree of the Legendre polynomials in t of every feature",
         count(0, "a whole number >= 0"),
     )  # fmt: skip
+    q_form: str = option(
+        "free",
+        "q's u-part: its own coefficients (free), or written through J's derivatives with the "
+        "rewards' and the fitted dynamics' u-parts (generator)",
+        choices=("free", "generator"),
+    )
     seed: int = option(0, "seeds the environment and the action noise", SEED)
 
 
 @dataclass(frozen=True)
 class FAQResult:
     """The learned policy (also as its mean and variance, functions of 1-D arrays of states),
-    the last fit's parameters, and per round the share of the data's states where the policy
-    was kept."""
+    the last fit's parameters (``beta``, ``gamma`` the free form's, empty in the generator
+    form, whose fitted u-parts are ``generator``), and per round the share of the data's
+    states where the policy was kept."""
 
     policy: GaussianPolicy
     mean: Callable[[np.ndarray], np.ndarray]
@@ -115,86 +130,95 @@ class FAQResult:
     env_steps: int
     time_mean: Callable[[float, np.ndarray], np.ndarray] | None = None
     time_variance: Callable[[float, np.ndarray], np.ndarray] | None = None
+    generator: Generator | None = None
 
 
-def _bumps(x: np.ndarray, cfg: FAQConfig) -> np.ndarray:
-    c = np.linspace(cfg.lo, cfg.hi, cfg.centres)
-    return np.exp(-0.5 * ((x[:, None] - c[None, :]) / cfg.width) ** 2)
-
-
-def _psi(x, cfg):
-    return np.column_stack([np.ones_like(x), x, x * x, _bumps(x, cfg)])
-
-
-def _phi(x, cfg):
-    return np.column_stack([np.ones_like(x), x, _bumps(x, cfg)])
-
-
-def _dpsi(x: np.ndarray, cfg: FAQConfig) -> np.ndarray:
-    """d psi / dx."""
-    c = np.linspace(cfg.lo, cfg.hi, cfg.centres)
-    bumps = _bumps(x, cfg) * (-(x[:, None] - c[None, :]) / cfg.width**2)
-    return np.column_stack([np.zeros_like(x), np.ones_like(x), 2 * x, bumps])
-
-
-def _legendre(t: np.ndarray, T: float, cfg: FAQConfig) -> np.ndarray:
-    """The Legendre polynomials of degrees 0..``time_degree`` in t on [0, T], (k, degree + 1)."""
-    return np.polynomial.legendre.legvander(2.0 * np.asarray(t, float) / T - 1.0, cfg.time_degree)
-
-
-def _kron(L: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Row by row, every product of a time polynomial and a state feature."""
-    return (L[:, :, None] * F[:, None, :]).reshape(F.shape[0], -1)
-
-
-def _weights(data: Transitions, dt: float, cfg: FAQConfig, grad: np.ndarray) -> np.ndarray:
+def _weights(data: Transitions, dt: float, cfg: FAQConfig, grad: np.ndarray,
+             policy: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
     """1 / (J'(x)^2 sigma^2(x, u) dt), the noise fitted from the data and J'(x) = ``grad`` at
-    each transition's state (module docstring)."""
-    x, u, dx = data.x[:, 0], data.u[:, 0], data.xn[:, 0] - data.x[:, 0]
-    ph = _phi(x, cfg)
-    D = np.hstack([ph, ph * u[:, None]])
-    b, *_ = np.linalg.lstsq(D, dx / dt, rcond=None)
-    e = dx - dt * (D @ b)
-    S = np.hstack([D, ph * (u * u)[:, None]])
-    s, *_ = np.linalg.lstsq(S, e * e / dt, rcond=None)
-    s2 = S @ s
+    each transition's state (module docstring). Given the target ``policy`` (its mean and
+    variance at the transitions), sigma^2 is its mean over the policy's actions instead, a
+    function of the state alone: weights that depend on u would bias J wherever the
+    increment's u-dependence is not all in q (the generator form's fixed q)."""
+    x, u = data.x[:, 0], data.u[:, 0]
+    _, s = dynamics_fit(data, dt, cfg)
+    ph = phi(x, cfg)
+    if policy is None:
+        u1, u2 = u, u * u
+    else:
+        u1, u2 = policy[0], policy[0] ** 2 + policy[1]
+    s2 = np.hstack([ph, ph * u1[:, None], ph * u2[:, None]]) @ s
     s2 = np.maximum(s2, 0.05 * np.median(np.abs(s2)))
     v = grad**2 * s2 * dt
     return 1.0 / np.maximum(v, 0.05 * np.median(v))
 
 
-def _fit(data: Transitions, mv, dt: float, rho: float, lam: float, cfg: FAQConfig,
-         ergodic: bool = False, horizon: float | None = None):  # fmt: skip
-    """(theta, beta, gamma) from the orthogonality conditions, unweighted and then twice
-    weighted (module docstring). Ergodic: theta[0], the coefficient of J's constant feature
-    (whose increment is 0), is the long-run average V instead, with the column -dt. Finite
-    ``horizon`` T: the observations carry t, every feature is multiplied by the Legendre
-    polynomials in t, and J(T, .) = 0 after the last step (whose reward carries h)."""
-    x, u, rdt, xn = data.x[:, 0], data.u[:, 0], data.rdt, data.xn[:, 0]
-    if horizon is None:
-        m, s2 = mv(x)
-        ph, ps, psn, dps = _phi(x, cfg), _psi(x, cfg), _psi(xn, cfg), _dpsi(x, cfg)
-    else:
-        t, tn = data.x[:, 1], data.xn[:, 1]
-        L, live = _legendre(t, horizon, cfg), (tn < horizon - 0.5 * dt)[:, None]
-        m, s2 = mv(x, t)
-        ph, ps, dps = _kron(L, _phi(x, cfg)), _kron(L, _psi(x, cfg)), _kron(L, _dpsi(x, cfg))
-        psn = _kron(_legendre(tn, horizon, cfg), _psi(xn, cfg)) * live
-    dJ = math.exp(-rho * dt) * psn - ps
-    if ergodic:
-        dJ[:, 0] = -dt
-    qb, qc = ph * (u - m)[:, None], ph * ((u - m) ** 2 - s2)[:, None]
-    F = np.hstack([dJ, -dt * qb, -dt * qc])  # delta = F w + y
-    y = rdt + dt * 0.5 * lam * np.log(2 * math.pi * math.e * s2)
-    xi = np.hstack([ps, qb, qc])
-    k, j = ps.shape[1], ph.shape[1]
-    W = np.ones_like(x)
+@dataclass(frozen=True)
+class QFit:
+    """A fit of the martingale conditions: J's coefficients ``theta``; the free form's q
+    coefficients ``beta``, ``gamma`` (empty in the generator form) or the generator form's
+    :class:`fa_generator.Generator`; and ``coef``, (x, t, mean) -> (b, c), q's slope at the
+    mean and its curvature, ``t`` a tuple holding the times on a finite horizon."""
+
+    theta: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    generator: Generator | None
+    coef: Callable[[np.ndarray, tuple, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def free_coef(beta: np.ndarray, gamma: np.ndarray, cfg: FAQConfig, horizon: float | None):
+    """b = beta'phi and c = gamma'phi (times the time polynomials on a finite ``horizon``) as
+    a ``coef`` function of :class:`QFit`."""
+
+    def coef(x: np.ndarray, t: tuple, mean: np.ndarray):
+        f = phi(x, cfg) if horizon is None else kron(legendre(t[0], horizon, cfg), phi(x, cfg))
+        return f @ beta, f @ gamma
+
+    return coef
+
+
+def _solve(data: Transitions, d, F: np.ndarray, y: np.ndarray, xi: np.ndarray, dt: float,
+           cfg: FAQConfig, policy=None) -> np.ndarray:  # fmt: skip
+    """The conditions xi'(F w + y) = 0 solved unweighted, then twice weighted (module
+    docstring, ``policy`` as for :func:`_weights`), J's coefficients being the first of w."""
+    W, k = np.ones(F.shape[0]), d.ps.shape[1]
     for it in range(3):
         xw = xi * W[:, None]
         w, *_ = np.linalg.lstsq(xw.T @ F, -(xw.T @ y), rcond=None)
         if it < 2:
-            W = _weights(data, dt, cfg, dps @ w[:k])
-    return w[:k], w[k : k + j], w[k + j :]
+            W = _weights(data, dt, cfg, d.dps @ w[:k], policy)
+    return w
+
+
+def _fit(data: Transitions, mv, dt: float, rho: float, lam: float, cfg: FAQConfig,
+         ergodic: bool = False, horizon: float | None = None) -> QFit:  # fmt: skip
+    """The :class:`QFit` of the orthogonality conditions, of q's ``cfg.q_form`` (module
+    docstring). Ergodic: theta[0], the coefficient of J's constant feature (whose increment is
+    0), is the long-run average V instead, with the column -dt. Finite ``horizon`` T: the
+    observations carry t, every feature is multiplied by the Legendre polynomials in t, and
+    J(T, .) = 0 after the last step (whose reward carries h)."""
+    x, u, rdt = data.x[:, 0], data.u[:, 0], data.rdt
+    m, s2 = mv(x) if horizon is None else mv(x, data.x[:, 1])
+    d = design(data, dt, cfg, horizon)
+    if cfg.q_form == "generator":
+        gen = read_generator(data, d, dt, cfg)
+        F, y = generator_system(data, d, gen, m, s2, dt, rho, lam, cfg)
+        if ergodic:
+            F[:, 0] = -dt
+        theta = _solve(data, d, F, y, d.ps, dt, cfg, (m, s2))
+        coef = generator_coef(theta, gen, cfg, horizon)
+        return QFit(theta, np.zeros(0), np.zeros(0), gen, coef)
+    dJ = math.exp(-rho * dt) * d.psn - d.ps
+    if ergodic:
+        dJ[:, 0] = -dt
+    qb, qc = d.ph * (u - m)[:, None], d.ph * ((u - m) ** 2 - s2)[:, None]
+    F = np.hstack([dJ, -dt * qb, -dt * qc])  # delta = F w + y
+    y = rdt + dt * 0.5 * lam * np.log(2 * math.pi * math.e * s2)
+    w = _solve(data, d, F, y, np.hstack([d.ps, qb, qc]), dt, cfg)
+    k, j = d.ps.shape[1], d.ph.shape[1]
+    beta, gamma = w[k : k + j], w[k + j :]
+    return QFit(w[:k], beta, gamma, None, free_coef(beta, gamma, cfg, horizon))
 
 
 def fa_q_learning(
@@ -230,17 +254,16 @@ def fa_q_learning(
             return m[:, None] + np.sqrt(floor(v, cfg.explore_variance))[:, None] * z
 
         collect(ro, draw, per, data)
-        theta, beta, gamma = _fit(data, mv, env.dt, env.rho, env.lam, cfg,
-                                  env.objective == "ergodic", horizon)  # fmt: skip
-        mv, share = _improve(mv, beta, gamma, env.lam, cfg, data.x[:, 0],
-                             data.x[:, 1] if finite else None, horizon)  # fmt: skip
+        fit = _fit(data, mv, env.dt, env.rho, env.lam, cfg, env.objective == "ergodic", horizon)
+        mv, share = _improve(mv, fit.coef, env.lam, cfg, data.x[:, 0],
+                             data.x[:, 1] if finite else None)  # fmt: skip
         kept.append(share)
         if progress:
             progress(ro.steps, cfg.steps)
-    return _result(mv, finite, theta, beta, gamma, tuple(kept[1:]), ro.steps)
+    return _result(mv, finite, fit, tuple(kept[1:]), ro.steps)
 
 
-def _result(mv, finite: bool, theta, beta, gamma, kept, steps: int) -> FAQResult:
+def _result(mv, finite: bool, fit: QFit, kept, steps: int) -> FAQResult:
     """The learned policy as a :class:`FAQResult`: on a finite horizon, its mean and variance
     are those at t = 0, and ``time_mean``, ``time_variance`` give them at any t."""
 
@@ -260,31 +283,27 @@ def _result(mv, finite: bool, theta, beta, gamma, kept, steps: int) -> FAQResult
 
     policy = GaussianPolicy(lambda x: obs(0, x)[..., None], lambda x: obs(1, x)[..., None, None])
     extra = (partial(at, i=0), partial(at, i=1)) if finite else (None, None)
-    return FAQResult(policy, mu, var, theta, beta, gamma, kept, steps, *extra)
+    return FAQResult(policy, mu, var, fit.theta, fit.beta, fit.gamma, kept, steps, *extra,
+                     fit.generator)  # fmt: skip
 
 
-def _improve(mv, beta, gamma, lam: float, cfg: FAQConfig, xs: np.ndarray,
-             ts: np.ndarray | None = None, horizon: float | None = None):  # fmt: skip
-    """The trust-region step toward the Gibbs policy of the fitted q (module docstring), as one
-    function of the states (and on a finite ``horizon`` the times, ``ts`` the data's) giving
-    (mean, variance); and the share of the data's states where the current policy was kept
-    (c(x) >= -lam / (2 max_variance))."""
+def _improve(mv, coef, lam: float, cfg: FAQConfig, xs: np.ndarray,
+             ts: np.ndarray | None = None):  # fmt: skip
+    """The trust-region step toward the Gibbs policy of the fitted q, whose slope and curvature
+    are ``coef`` (``QFit.coef``; module docstring), as one function of the states (and on a
+    finite horizon the times, ``ts`` the data's) giving (mean, variance); and the share of the
+    data's states where the current policy was kept (c(x) >= -lam / (2 max_variance))."""
     cap = -lam / (2 * cfg.max_variance)
     lo, hi = (float(q) for q in np.quantile(xs, [cfg.coverage, 1 - cfg.coverage]))
-
-    def feats(x, *t):
-        f = _phi(x, cfg)
-        return f if horizon is None else _kron(_legendre(t[0], horizon, cfg), f)
 
     def new_mv(x, *t, mv=mv):
         x = np.clip(np.atleast_1d(np.asarray(x, float)), lo, hi)
         t = tuple(np.broadcast_to(np.asarray(v, float), x.shape) for v in t)
         m0, v0 = mv(x, *t)
-        f = feats(x, *t)
-        cc = f @ gamma
+        bb, cc = coef(x, t, m0)
         ok = cc < cap
         safe = np.where(ok, cc, -1.0)
-        m1 = np.where(ok, m0 - (f @ beta) / (2 * safe), m0)
+        m1 = np.where(ok, m0 - bb / (2 * safe), m0)
         v1 = np.where(ok, -lam / (2 * safe), v0)
         m, v = m0.copy(), v0.copy()
         done = ~ok
@@ -299,5 +318,6 @@ def _improve(mv, beta, gamma, lam: float, cfg: FAQConfig, xs: np.ndarray,
             done |= take
         return m, v
 
-    here = (xs,) if ts is None else (xs, ts)
-    return new_mv, float(np.mean(feats(*here) @ gamma >= cap))
+    here = () if ts is None else (ts,)
+    _, c_data = coef(xs, here, mv(xs, *here)[0])
+    return new_mv, float(np.mean(c_data >= cap))
