@@ -34,23 +34,39 @@ from .env import LQEnv
 from .result import Event, LearnResult, Progress
 from .scoring import gap_ends, mean_value
 
-__all__ = ["sac_learn", "linear_gaussian_fit", "sac_policy_gap", "SACPolicyGap", "SACResult"]
+__all__ = [
+    "sac_learn",
+    "linear_gaussian_fit",
+    "network_moments",
+    "sac_policy_gap",
+    "SACPolicyGap",
+    "SACResult",
+]
+
+
+def network_moments(
+    model: Any, xs: np.ndarray, action_scale: float, samples: int = 2000, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The mean and the variance of the action u = s tanh(g) of SB3's stochastic policy at
+    each state of ``xs`` (scalar), from ``samples`` draws per state."""
+    import torch
+
+    xs = np.asarray(xs, float)
+    obs = torch.as_tensor(np.repeat(xs, samples)[:, None], dtype=torch.float32)
+    # fork_rng: scoring a checkpoint mid-training must not move SAC's own random stream
+    with torch.random.fork_rng(), torch.no_grad():
+        torch.manual_seed(seed)
+        a, _ = model.policy.actor.action_log_prob(obs)
+    u = action_scale * a.numpy().reshape(xs.size, samples)
+    return u.mean(axis=1), u.var(axis=1)
 
 
 def linear_gaussian_fit(
     model: Any, env: LQEnv, n_states: int = 41, samples: int = 2000, seed: int = 0
 ) -> LinearGaussianPolicy:
     """Fit N(theta1 x + theta2, phi) to SB3's stochastic policy on a grid of [-2, 2] (scalar)."""
-    import torch
-
     xs = np.linspace(-2.0, 2.0, n_states)
-    obs = torch.as_tensor(np.repeat(xs, samples)[:, None], dtype=torch.float32)
-    # fork_rng: scoring a checkpoint mid-training must not move SAC's own random stream
-    with torch.random.fork_rng(), torch.no_grad():
-        torch.manual_seed(seed)
-        a, _ = model.policy.actor.action_log_prob(obs)
-    u = env.action_scale * a.numpy().reshape(n_states, samples)
-    mean, var = u.mean(axis=1), u.var(axis=1)
+    mean, var = network_moments(model, xs, env.action_scale, samples, seed)
     K, k = np.polyfit(xs, mean, 1)
     return LinearGaussianPolicy(float(K), float(k), float(np.mean(var)))
 
