@@ -52,9 +52,12 @@ REFERENCES = ("plug-in, true noise", "plug-in, true-noise weights")
 LEARNERS = {
     "scalar": ("q-learning", "plug-in"),
     "matrix": ("q-learning", "plug-in", "plug-in, true noise", "plug-in, true-noise weights"),
-    "finite": ("q-learning", "plug-in"),
+    "finite": ("q-learning", "plug-in", "q-learning, generator"),
     "ergodic": ("q-learning", "plug-in"),
 }
+#: Learners run as a named learner with one setting changed: ``exploratory learn --algorithm
+#: q-learning --q-form generator`` on the finite horizon.
+VARIANTS = {"q-learning, generator": ("q-learning", {"q_form": "generator"})}
 
 
 def problem(setting: str, seed: int):
@@ -88,8 +91,9 @@ def _learn(learner: str, env, steps: int, seed: int):
 
     if learner in REFERENCES:
         return _true_noise(env, steps, seed, weights=learner == "plug-in, true-noise weights")
-    lr = TABLE[type(env.setting)][learner]
-    return lr.run(env, lr.config(steps=steps, seed=seed))
+    name, extra = VARIANTS.get(learner, (learner, {}))
+    lr = TABLE[type(env.setting)][name]
+    return lr.run(env, lr.config(steps=steps, seed=seed, **extra))
 
 
 def _true_noise(env, steps: int, seed: int, weights: bool = False):

@@ -9,6 +9,10 @@ Fixed (committed) before any change of the learners that this comparison may pro
 * ``limit-finite-2`` is a second held-out split for the finite-horizon setting alone (problems
   and seeds no benchmark had used), fixed when the finite-horizon rows of ``limit`` had shown
   episodic q-learning far below the limit, before the redesign of that learner was begun.
+* ``limit-finite-3`` is a third held-out split for the finite-horizon setting alone (problems
+  and seeds no benchmark had used), fixed when ``limit-finite-2`` had shown the redesigned
+  q-learner short of the limit, before the generator form of its q (``FiniteQConfig.q_form``)
+  was run on it.
 * ``limit-dev`` is for development: other problems, five learner seeds.
 * ``limit-matrix-2`` is a second held-out split for the matrix setting alone (problems and
   seeds no benchmark had used), fixed when the matrix rows of ``limit`` had prompted a change of
@@ -46,6 +50,10 @@ SPLITS = {
         "finite": range(9300, 9330),
         "seeds": tuple(range(930, 940)),
     },
+    "limit-finite-3": {
+        "finite": range(9600, 9630),
+        "seeds": tuple(range(960, 970)),
+    },
     "limit-dev": {
         "scalar": range(9500, 9510),
         "matrix": range(9500, 9505),
@@ -73,6 +81,8 @@ STATUS = {
     "begun (the change the finite-horizon rows of the split limit prompted)",
     "limit-matrix-2": "held out: fixed before the matrix learners' noise-fit change was run on it "
     "(the change the matrix rows of the split limit prompted)",
+    "limit-finite-3": "held out: fixed before the finite-horizon q-learner's generator form was "
+    "run on it (the change the split limit-finite-2 prompted)",
 }
 
 

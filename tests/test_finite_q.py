@@ -16,6 +16,7 @@ from exploratory.learn.finite_q import (
     _reward_fits,
     _reward_u_part,
     finite_horizon_q_learning,
+    generator_maps,
     improvement,
 )
 from exploratory.learn.transitions import Transitions
@@ -68,22 +69,39 @@ def _exact_step(p: LQProblem, t: float) -> tuple[float, float]:
     return -((d["B"] + d["C"] * d["D"]) * K2 - d["R"]) / Cuu, -(d["B"] * k1 - d["Q"]) / Cuu
 
 
+@pytest.mark.parametrize("q_form", ["fitted", "generator"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_improvement_is_the_exact_policy_improvement_step(seed):
+def test_the_improvement_is_the_exact_policy_improvement_step(seed, q_form):
     """From 20k steps of N(0, 1) on the development problem, the Gibbs policy of the fitted q
     has the exact improvement's offset within 0.05 at t = 0, T/4, T/2, 3T/4 (measured: at most
     0.016 over these seeds) and its gain within 10 % (the gains are -3.2 to -1.4). With q's
     coefficients free polynomials in t and h(X_T) without its control variate (the learner
-    before its redesign) the offset was off by 0.12 to 0.16 on the same data."""
+    before its redesign) the offset was off by 0.12 to 0.16 on the same data. The same for q's
+    maps read off the dynamics' fit (the generator form)."""
     p = LQProblem(**FINITE)
     env, pi, store = _episodes(p, 20_000, seed)
-    gibbs, kept = improvement(store, pi, env, FiniteQConfig().degree)
+    gibbs, kept = improvement(store, pi, env, FiniteQConfig().degree, q_form)
     assert kept == 0
     for t in (0.0, 0.5, 1.0, 1.5):
         K, k = _exact_step(p, t)
         Kl, kl, _ = gibbs.parts(t)
         assert abs(float(kl[0]) - k) < 0.05, (t, float(kl[0]), k)
         assert abs(float(Kl[0, 0]) - K) < 0.1 * abs(K), (t, float(Kl[0, 0]), K)
+
+
+def test_the_generator_maps_are_the_hamiltonians():
+    """Read off the dynamics' fit of 20k steps of N(0, 1), the generator form's maps are the
+    Hamiltonian's coefficients of the development problem: C_uu = D^2 K2, C_ux = (B + C D) K2
+    and c_u = B k1 (each per unit of K2 or k1), within 5 % (the drift's B is known from these
+    data to about 2 %; the noise's products far better). A map with B' for B, or without the
+    noise's cross term C D, is off by more."""
+    from exploratory.learn.dynamics import fit_dynamics
+
+    p = LQProblem(**FINITE)
+    _, _, store = _episodes(p, 20_000, 0)
+    maps = generator_maps(fit_dynamics(store.data, 0.01), 1, 1)
+    B, C, D = (float(np.ravel(getattr(p, k))[0]) for k in "BCD")
+    np.testing.assert_allclose(maps, [D * D, B + C * D, B], rtol=0.05)
 
 
 def test_the_rounds_are_capped_by_the_episodes_the_budget_holds():

@@ -48,10 +48,11 @@ the noise's fitted, so that the conditions fit J alone (test functions psi(x)) a
 weights are functions of the state; the improvement is the same. The free form is the
 default.
 
-**The features** (``fa_features.py``, the core's numpy only): psi = (1, x, x^2, Gaussian bumps at ``centres``
-equally spaced points of [lo, hi] with width ``width``), phi = (1, x, the same bumps). Rounds
-collect ``steps / rounds`` steps each with the current mean and the variance raised to at least
-``explore_variance``. The learner reads only the environment's public API.
+**The features** (``fa_features.py``, the core's numpy only): psi = (1, x, x^2, Gaussian
+bumps at ``centres`` equally spaced points of [lo, hi] with width ``width``), phi = (1, x, the
+same bumps). Rounds collect ``steps / rounds`` steps each with the current mean and the
+variance raised to at least ``explore_variance``. The learner reads only the environment's
+public API.
 """
 
 from __future__ import annotations
@@ -229,9 +230,12 @@ def fa_q_learning(
     each round.
 
     Raises:
-        ParameterError: an environment of more than one state or control.
+        ParameterError: an environment of more than one state or control, or an unknown
+            ``q_form``.
     """
     cfg = config or FAQConfig()
+    if cfg.q_form not in ("free", "generator"):
+        raise ParameterError("q_form", f"must be free or generator, got {cfg.q_form!r}")
     n, m = env.single_observation_space.shape[0], env.single_action_space.shape[0]
     finite = env.objective == "finite-horizon"
     if (n - finite, m) != (1, 1):

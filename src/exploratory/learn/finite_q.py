@@ -29,6 +29,10 @@ Zhou, "q-Learning in continuous time" (JMLR 2023), with time in the features:
   times the unknowns, and on development problems C_uu(t) came out near 0 or positive at
   some times where the truth was -4.) The features are centred under pi_t, so the conditions
   stay linear (:mod:`.critic`, whose features are reused).
+* **the generator form** (``q_form = "generator"``): the same maps read off the dynamics' fit
+  (:mod:`.dynamics`: the drift's B and the noise's quadratic form), not fitted from the
+  increments' u-dependence, whose noise is of the order of that signal per step
+  (:func:`generator_maps`). The critic is the same.
 * **the improvement**: the Gibbs policy of q at every step time, N(-C_uu^{-1}(C_ux x + c_u),
   -lam C_uu^{-1}), tabulated on the steps' times (a
   :class:`~exploratory.model.policy.TimeVaryingPolicy`), within a trust region per step time
@@ -55,7 +59,7 @@ from ..model.setting import FiniteHorizon
 from ..options import SEED, option, positive
 from .critic import value_features
 from .determinism import one_blas_thread
-from .dynamics import fit_dynamics
+from .dynamics import DynamicsFit, fit_dynamics
 from .episodes import Episodes, collect_episodes, policy_tables
 from .q_learning import ROUNDS, STEPS
 from .result import Event, LearnResult, Progress
@@ -97,6 +101,12 @@ class FiniteQConfig:
         "and after a step, over the data's x at each step time",
         positive,
     )
+    q_form: str = option(
+        "fitted",
+        "q's u-part maps: fitted from the increments (fitted), or read off the dynamics' fit "
+        "(generator)",
+        choices=("fitted", "generator"),
+    )
     seed: int = option(0, "seeds the environment and the action noise", SEED)
 
     def check(self, num_envs: int, episode: int) -> None:
@@ -118,6 +128,8 @@ class FiniteQConfig:
                 raise ParameterError(name, f"must be finite and > 0, got {v!r}")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise ParameterError("seed", f"must be a non-negative integer, got {self.seed!r}")
+        if self.q_form not in ("fitted", "generator"):
+            raise ParameterError("q_form", f"must be fitted or generator, got {self.q_form!r}")
 
 
 def _basis(t: np.ndarray, T: float, degree: int) -> np.ndarray:
@@ -222,6 +234,26 @@ def _structured(base: np.ndarray, coef: np.ndarray, n: int, m: int) -> np.ndarra
         ],
         axis=1,
     )
+
+
+def generator_maps(fit: DynamicsFit, n: int, m: int) -> np.ndarray:
+    """q's u-part maps (the layout :func:`_gibbs` reads) of the generator form, from the
+    dynamics' fit instead of from the increments: for J's Hessian K2, the Hamiltonian's u-part
+    u'B'(K2 x + k1) + 1/2 tr(S(x, u) K2), S_ab = w'W[a, :, b, :]w with w = (1, x, u), gives
+    C_uu = 2 H_uu and C_ux = B'K2 + 2 H_ux with H the symmetric part of 1/2 sum_ab K2_ab W[a, :,
+    b, :], and c_u = B'k1 (the class has no constant noise, so no K2 term in c_u)."""
+    iu, ju = np.triu_indices(n)
+    ium, jum = np.triu_indices(m)
+    xs, us = slice(1, 1 + n), slice(1 + n, 1 + n + m)
+    Muu, Mux = np.zeros((len(ium), len(iu))), np.zeros((m * n, len(iu)))
+    for c, (a, b) in enumerate(zip(iu, ju)):
+        E = np.zeros((n, n))
+        E[a, b] = E[b, a] = 1.0
+        H = 0.5 * np.einsum("ab,aibj->ij", E, fit.W)
+        H = 0.5 * (H + H.T)
+        Muu[:, c] = (2 * H[us, us])[ium, jum]
+        Mux[:, c] = (fit.B.T @ E + 2 * H[us, xs]).reshape(-1)
+    return np.concatenate([Muu.reshape(-1), Mux.reshape(-1), fit.B.T.reshape(-1)])
 
 
 def _gibbs(psi, known, coef, n: int, m: int, times, lam: float, current):
@@ -332,7 +364,7 @@ def _growing(store, pol: TimeVaryingPolicy, env, done: int) -> list[Event]:
 
 def _round(store, pol, env, cfg, done, events) -> TimeVaryingPolicy:
     """One critic fit on all data and the Gibbs step (the current policy if there is none)."""
-    gibbs, kept = improvement(store, pol, env, cfg.degree)
+    gibbs, kept = improvement(store, pol, env, cfg.degree, cfg.q_form)
     if kept == len(gibbs.t):
         events.append(Event(done, "no-gibbs", "C_uu(t) not negative definite at any t", pol))
         return pol
@@ -348,12 +380,14 @@ def _round(store, pol, env, cfg, done, events) -> TimeVaryingPolicy:
 
 
 def improvement(
-    store: Episodes, pol: TimeVaryingPolicy, env: LQVectorEnv, degree: int
-) -> tuple[TimeVaryingPolicy, int]:
+    store: Episodes, pol: TimeVaryingPolicy, env: LQVectorEnv, degree: int,
+    q_form: str = "fitted",
+) -> tuple[TimeVaryingPolicy, int]:  # fmt: skip
     """The Gibbs policy of the q-function of ``pol`` fitted on ``store`` (before the trust
     region), and the number of step times at which q has none and ``pol`` is kept there
     (module docstring: the rewards read off, the martingale conditions with the terminal
-    control variate, weighted, then q's u-part in the class of LQ q-functions)."""
+    control variate, weighted, then q's u-part in the class of LQ q-functions, its maps
+    fitted or, in the generator form, :func:`generator_maps`)."""
     n, m = _sizes(env)
     fit = fit_dynamics(store.data, env.dt)
     reward, h = _reward_fits(store, n, env.dt)
@@ -363,11 +397,14 @@ def improvement(
     w = _noise_weights(fit, env.dt)
     theta = _solve(Z * w[:, None], design, y)
     ks, _ = store.arrays()
-    base = _q_features(store.data.x, store.data.u, *(a[ks] for a in target))
     known = _reward_u_part(reward, n, m)
-    F = _structured(base, _value_tables(theta[:nv], ks * env.dt, env.episode, degree), n, m)
-    resid = y - design[:, :nv] @ theta[:nv] + env.dt * base @ known  # what q must explain
-    psi = _solve(F * w[:, None], -env.dt * F, resid)
+    if q_form == "generator":
+        psi = generator_maps(fit, n, m)
+    else:
+        base = _q_features(store.data.x, store.data.u, *(a[ks] for a in target))
+        F = _structured(base, _value_tables(theta[:nv], ks * env.dt, env.episode, degree), n, m)
+        resid = y - design[:, :nv] @ theta[:nv] + env.dt * base @ known  # what q must explain
+        psi = _solve(F * w[:, None], -env.dt * F, resid)
     times = np.arange(env.max_steps + 1) * env.dt
     coef = _value_tables(theta[:nv], times, env.episode, degree)
     return _gibbs(psi, known, coef, n, m, times, env.lam, pol)
