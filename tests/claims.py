@@ -15,7 +15,7 @@ import json
 import math
 import pathlib
 from collections.abc import Callable
-from functools import cache
+from functools import cache, partial
 from typing import Any
 
 RESULTS = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results"
@@ -168,9 +168,19 @@ LIMIT_REFERENCES = {"matrix": ("plug-in-true-noise-weights",)}
 LIMIT_REFERENCE_NAMES = ("plug-in, true noise", "plug-in, true-noise weights")
 
 
+#: Result sets of the limit benchmark read from files of their own (``--learners``), by a key
+#: of their own: the finite-horizon q-learner's generator form.
+LIMIT_FILES = {
+    "limit-dev-generator": ("learning_limit_limit-dev_finite_q-learning-generator.json",),
+    "limit-finite-3": ("learning_limit_limit-finite-3_finite_q-learning-generator.json",),
+}
+
+
 def _limit_rows(split: str) -> list[dict]:
     """The summary rows of the limit benchmark's per-setting results files of ``split``, each
-    setting's references after its learners."""
+    setting's references after its learners (or of the files of ``LIMIT_FILES[split]``)."""
+    if split in LIMIT_FILES:
+        return [r for f in LIMIT_FILES[split] for r in load(f)["summary"]]
     rows = []
     for s in LIMIT_SPLIT_SETTINGS.get(split, LIMIT_SETTINGS):
         rows += load(f"learning_limit_{split}_{s}.json")["summary"]
@@ -530,6 +540,8 @@ def _faq_family_misses(split: str) -> str:
     """The range of the gaps left by the runs not within 2 % on a split."""
     d = load(f"fa_q_family_{split}.json")
     miss = [g for r in d["rows"] for g in r["gaps"] if not 0 <= g <= 0.02]
+    if not miss:
+        return "no run missed"
     return f"{100 * min(miss):.1f} % to {100 * max(miss):.1f} %"
 
 
@@ -552,15 +564,18 @@ def _faq_family_verdict(split: str) -> str:
             f"to {100 * hi:.0f} %), {verdict}")  # fmt: skip
 
 
-def _finite_diagnosis(key: str, form: str) -> str:
+def _finite_diagnosis(key: str, form: str, file: str = "fa_q_finite_diagnosis.json") -> str:
     """Over the diagnosis's problems: the discounted fit's largest error, then the finite
-    fit's largest at each time (fa_q_finite_diagnosis.json)."""
-    probs = load("fa_q_finite_diagnosis.json")["problems"].values()
+    fit's largest at each time (fa_q_finite_diagnosis.json, or the generator form's file)."""
+    probs = load(file)["problems"].values()
     disc = max(r["discounted"][0][key] for r in probs)
     times = [row["t"] for row in next(iter(probs))["finite"]]
     fin = [max(r["finite"][i][key] for r in probs) for i in range(len(times))]
     at = ", ".join(f"{form.format(v)} at t = {t:g}" for v, t in zip(fin, times))
     return f"{form.format(disc)} discounted; finite horizon {at}"
+
+
+_GEN_DIAG = "fa_q_finite_diagnosis_generator.json"
 
 
 def _faq(steps: int) -> str:
@@ -888,6 +903,17 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     ),
     "faq-family-finite-worst": (lambda: _faq_family_worst("finite"), str),
     "faq-family-finite-verdict": (lambda: _faq_family_verdict("finite"), str),
+    # the generator form of q (fa_q_finite_diagnosis_generator.json, fa_q_family_*_generator)
+    "faq-gen-diag-data-curvature": (
+        lambda: _finite_diagnosis("data_curvature_error", "{:.2f}", _GEN_DIAG), str
+    ),
+    "faq-gen-diag-data-critic": (
+        lambda: _finite_diagnosis("data_critic_error", "{:.2f}", _GEN_DIAG), str
+    ),
+    **{f"faq-gen-{split}{part}": (partial(fn, f"{split}_generator"), str)
+       for split in ("confirm3", "finite2", "ergodic2")
+       for part, fn in (("", _faq_family), ("-worst", _faq_family_worst),
+                        ("-verdict", _faq_family_verdict), ("-misses", _faq_family_misses))},
     # the two-state HJB solver (hjb2d_accuracy.json)
     "hjb2d-order": (lambda: _hjb2d("manufactured")["order"], fixed(2)),
     "hjb2d-121": (lambda: _hjb2d_row(121), str),
@@ -944,11 +970,17 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "limit-finite2-table": (_limit_table("limit-finite-2"), str),
     "limit-dev-finite-q-cells": (_limit_cells("limit-dev", "finite", "q-learning"), str),
     "limit-dev-finite-q-50k": (_limit_share("limit-dev", "finite", "q-learning", 50000, 0.01), str),
+    "limit-dev-finite-q-medians": (_limit_medians("limit-dev", "finite", "q-learning"), str),
     "limit-finite2-q-cells": (_limit_cells("limit-finite-2", "finite", "q-learning"), str),
     "limit-finite2-q-50k": (
         _limit_share("limit-finite-2", "finite", "q-learning", 50000, 0.01), str
     ),
     "limit-finite2-q-medians": (_limit_medians("limit-finite-2", "finite", "q-learning"), str),
+    **{f"{key}-table": (_limit_table(key), str) for key in LIMIT_FILES},
+    **{f"{key}-cells": (_limit_cells(key, "finite", "q-learning, generator"), str)
+       for key in LIMIT_FILES},
+    **{f"{key}-medians": (_limit_medians(key, "finite", "q-learning, generator"), str)
+       for key in LIMIT_FILES},
     "limit-finite2-q-agree": (
         _limit_agreement("limit-finite-2", "finite", "q-learning", 50000), str
     ),
