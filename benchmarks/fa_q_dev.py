@@ -4,7 +4,8 @@ LQ, scored exactly against the HJB optimum: a development run, not a held-out on
 Run:  python benchmarks/fa_q_dev.py
 Writes benchmarks/results/fa_q_dev.{json,md}.
 
-The problems (both development: the learner's safeguards were set while looking at them): the
+q's free form (``FAQConfig.q_form = "free"``), the form these runs measured; the learner's
+default is the generator form since. The problems (both development: the learner's safeguards were set while looking at them): the
 Remark-1 example of ``tests/test_expressions.py`` and a double well,
 dx = (x - x^3 + u) dt + 0.5 dW with r = -(x^2 + u^2)/2, rho = 1, lam = 0.1. Per run (10 copies
 of the environment at dt = 0.05, seeds 0-5, 30 000 and 100 000 steps) the gap left
@@ -45,7 +46,8 @@ def _gaps(spec: dict) -> list[dict]:
     rows = []
     for steps in BUDGETS:
         for seed in SEEDS:
-            res = fa_q_learning(LQVectorEnv(10, spec, dt=0.05), FAQConfig(steps=steps, seed=seed))
+            cfg = FAQConfig(steps=steps, seed=seed, q_form="free")  # the form it measured
+            res = fa_q_learning(LQVectorEnv(10, spec, dt=0.05), cfg)
             gap = grid_score(model, sol, res.mean, res.variance).gap_left
             rows.append({"steps": steps, "seed": seed, "gap": gap})
             print(steps, seed, f"{gap:.4f}", flush=True)

@@ -528,6 +528,12 @@ def _faq_family(split: str) -> str:
     return f"{d['within_2pct']} of {d['total']} runs ({kinds})"
 
 
+def _faq_family_share(split: str) -> str:
+    """'S % (k of n runs)' within 2 % of the gap on a split of the nonlinear family."""
+    d = load(f"fa_q_family_{split}.json")
+    return f"{100 * d['within_2pct'] / d['total']:.0f} % ({d['within_2pct']} of {d['total']} runs)"
+
+
 def _faq_family_worst(split: str) -> str:
     """The largest gap and the largest reference error on the split."""
     d = load(f"fa_q_family_{split}.json")
@@ -576,6 +582,19 @@ def _finite_diagnosis(key: str, form: str, file: str = "fa_q_finite_diagnosis.js
 
 
 _GEN_DIAG = "fa_q_finite_diagnosis_generator.json"
+
+
+def _ergodic_diagnosis() -> str:
+    """How many of the generator form's missed ergodic runs the free form misses too, and the
+    largest error of the fitted u-parts r2 and b1 there (fa_q_ergodic_diagnosis.json)."""
+    rows = load("fa_q_ergodic_diagnosis.json")["rows"]
+    free = sum(not 0 <= w["free"]["gap"] <= 0.02 for w in rows)
+    r2 = max(abs(v / w["r2"] - 1) for w in rows for v in w["generator"]["r2"])
+    b1 = max(abs(v / w["B"] - 1) for w in rows for v in w["generator"]["b1"])
+    return (
+        f"the free form misses {free} of these {len(rows)} runs too; the fitted u-parts are "
+        f"the problem's, r2 to round-off ({r2:.0e} relative) and b1 within {100 * b1:.0f} %"
+    )
 
 
 def _faq(steps: int) -> str:
@@ -904,6 +923,7 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "faq-family-finite-worst": (lambda: _faq_family_worst("finite"), str),
     "faq-family-finite-verdict": (lambda: _faq_family_verdict("finite"), str),
     # the generator form of q (fa_q_finite_diagnosis_generator.json, fa_q_family_*_generator)
+    "faq-gen-ergodic-diag": (_ergodic_diagnosis, str),
     "faq-gen-diag-data-curvature": (
         lambda: _finite_diagnosis("data_curvature_error", "{:.2f}", _GEN_DIAG), str
     ),
@@ -913,7 +933,8 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     **{f"faq-gen-{split}{part}": (partial(fn, f"{split}_generator"), str)
        for split in ("confirm3", "finite2", "ergodic2")
        for part, fn in (("", _faq_family), ("-worst", _faq_family_worst),
-                        ("-verdict", _faq_family_verdict), ("-misses", _faq_family_misses))},
+                        ("-verdict", _faq_family_verdict), ("-misses", _faq_family_misses),
+                        ("-share", _faq_family_share))},
     # the two-state HJB solver (hjb2d_accuracy.json)
     "hjb2d-order": (lambda: _hjb2d("manufactured")["order"], fixed(2)),
     "hjb2d-121": (lambda: _hjb2d_row(121), str),

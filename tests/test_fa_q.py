@@ -42,7 +42,8 @@ def _transitions_of(sol, config: dict, steps: int = 50_000):
     return env, data, mv
 
 
-def test_the_critic_recovers_the_value_of_a_known_policy():
+@pytest.mark.parametrize("q_form", ["free", "generator"])
+def test_the_critic_recovers_the_value_of_a_known_policy(q_form):
     """Transitions of the HJB optimum (50 000 steps at dt = 0.02) and that policy as the
     target: the fitted J = theta'psi is the HJB value on [-2, 2] within 5 % of its scale (the
     martingale condition's O(dt) bias and the features' error; a sign error in the increment
@@ -50,14 +51,15 @@ def test_the_critic_recovers_the_value_of_a_known_policy():
     model, _ = problem_from_expressions(REMARK1)
     sol = solve_hjb(model, domain=(-6, 6), points=1201)
     env, data, mv = _transitions_of(sol, REMARK1)
-    cfg = FAQConfig()
+    cfg = FAQConfig(q_form=q_form)
     theta = _fit(data, mv, env.dt, env.rho, env.lam, cfg).theta
     x = np.linspace(-2, 2, 81)
     J = np.interp(x, sol.x, sol.value)
     assert np.max(np.abs(_psi(x, cfg) @ theta - J)) < 0.05 * np.max(np.abs(J))
 
 
-def test_the_ergodic_critic_recovers_the_average_and_the_relative_value():
+@pytest.mark.parametrize("q_form", ["free", "generator"])
+def test_the_ergodic_critic_recovers_the_average_and_the_relative_value(q_form):
     """The same on the ergodic problem of the same terms (no rho): from transitions of the
     ergodic HJB optimum, theta[0] is the long-run average beta* within 2 % of |beta*| (the
     increment's O(dt) bias at dt = 0.02; it takes the place of J's constant, whose increment
@@ -67,7 +69,7 @@ def test_the_ergodic_critic_recovers_the_average_and_the_relative_value():
     sol = solve_hjb_ergodic(model)
     env, data, mv = _transitions_of(sol, cfg_e)
     assert env.objective == "ergodic" and env.rho == 0.0
-    cfg = FAQConfig()
+    cfg = FAQConfig(q_form=q_form)
     theta = _fit(data, mv, env.dt, 0.0, env.lam, cfg, True).theta
     assert abs(theta[0] - sol.average) < 0.02 * abs(sol.average)
     x = np.linspace(-2, 2, 81)

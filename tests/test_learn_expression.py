@@ -180,3 +180,20 @@ def test_a_finite_horizon_expression_environment_pays_h_at_the_end():
             assert np.all(end[:, 1] == 1.0)
             h = -(0.4 * end[:, 0] ** 2 + 0.1 * end[:, 0])
         assert np.all(np.abs(r - running - h) < 1e-12)
+
+
+def test_one_q_form_flag_serves_both_learners_and_each_checks_its_own(tmp_path, capsys):
+    """``--q-form`` is an option of the function-approximation learner (free or generator)
+    and of the finite-horizon LQ q-learner (fitted or generator): the flag takes either's
+    values, the expression problem runs with ``free``, and the LQ learner refuses ``free``
+    with exit code 2 and a line that names the option and its values."""
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(CONFIG))
+    assert main(["learn", "--config", str(f), "--steps", "1000", "--q-form", "free"]) == 0
+    capsys.readouterr()
+    lq = tmp_path / "lq.json"
+    lq.write_text(json.dumps({**LQ.to_dict(), "rho": 0.0, "horizon": 1.0}))
+    code = main(["learn", "--config", str(lq), "--steps", "2000", "--q-form", "free"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--q-form" in err and "fitted, generator" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -45,8 +45,9 @@ strong; the value from X0 in [-2, 2] pays for it whenever the noise carries the 
 **The generator form** (``q_form = "generator"``, ``fa_generator.py``) writes q's u-part
 through J's derivatives, with the reward's u-part read off the rewards and the drift's and
 the noise's fitted, so that the conditions fit J alone (test functions psi(x)) and the
-weights are functions of the state; the improvement is the same. The free form is the
-default.
+weights are functions of the state; the improvement is the same. It is the default: on the
+held-out splits of the nonlinear family it is at least as good as the free form in every
+setting, and far better on the finite horizon (``docs/learning.md``).
 
 **The features** (``fa_features.py``, the core's numpy only): psi = (1, x, x^2, Gaussian
 bumps at ``centres`` equally spaced points of [lo, hi] with width ``width``), phi = (1, x, the
@@ -106,7 +107,7 @@ class FAQConfig:
         count(0, "a whole number >= 0"),
     )  # fmt: skip
     q_form: str = option(
-        "free",
+        "generator",
         "q's u-part: its own coefficients (free), or written through J's derivatives with the "
         "rewards' and the fitted dynamics' u-parts (generator)",
         choices=("free", "generator"),

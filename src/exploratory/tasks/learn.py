@@ -11,7 +11,7 @@ figures in every setting.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -84,6 +84,7 @@ def learner_options() -> dict[str, tuple[Any, str]]:
     """Every learner option (but steps and seed) of every learner: name -> (the option, its
     help for each learner config that has it, with the default), for the command line."""
     out: dict[str, tuple[Any, dict[str, list[str]]]] = {}
+    choices: dict[str, dict[Any, None]] = {}
     tables = [(kind.name, table) for kind, table in LEARNERS.items()]
     for where, table in [*tables, ("expression problem", EXPRESSION_LEARNERS)]:
         for name, lr in table.items():
@@ -92,10 +93,14 @@ def learner_options() -> dict[str, tuple[Any, str]]:
                     continue
                 text = f"{o.help} (default: {o.default})"
                 out.setdefault(o.name, (o, {}))[1].setdefault(text, []).append(f"{name}, {where}")
+                choices.setdefault(o.name, {}).update(dict.fromkeys(o.choices or ()))
+    # one flag serves every learner that has the option: it takes any learner's choice, and
+    # the learner run checks its own (``_config``)
     return {
-        k: (o, "; ".join(f"{'/'.join(who)}: {text}" for text, who in helps.items()))
+        k: (replace(o, choices=tuple(choices[k]) or None),
+            "; ".join(f"{'/'.join(who)}: {text}" for text, who in helps.items()))
         for k, (o, helps) in out.items()
-    }
+    }  # fmt: skip
 
 
 @dataclass
