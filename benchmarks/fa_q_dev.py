@@ -5,14 +5,14 @@ Run:  python benchmarks/fa_q_dev.py
 Writes benchmarks/results/fa_q_dev.{json,md}.
 
 q's free form (``FAQConfig.q_form = "free"``), the form these runs measured; the learner's
-default is the generator form since. The problems (both development: the learner's safeguards were set while looking at them): the
-Remark-1 example of ``tests/test_expressions.py`` and a double well,
-dx = (x - x^3 + u) dt + 0.5 dW with r = -(x^2 + u^2)/2, rho = 1, lam = 0.1. Per run (10 copies
-of the environment at dt = 0.05, seeds 0-5, 30 000 and 100 000 steps) the gap left
-E[V* - J] / E[V* - J0] over X0 ~ U(-2, 2) (``learn.grid_scoring.grid_score``, the
-trapezoidal rule on the grid): V* the HJB solution on 1 201 points of
-[-6, 6], J the learned policy's value and J0 the trivial policy's (mean 0, the optimal
-variance), both by ``hjb.gaussian_policy_value`` on the same grid.
+default is the generator form since. The problems (both development: the learner's safeguards
+were set while looking at them): the Remark-1 example of ``tests/test_expressions.py`` and a
+double well, dx = (x - x^3 + u) dt + 0.5 dW with r = -(x^2 + u^2)/2, rho = 1, lam = 0.1. Per
+run (10 copies of the environment at dt = 0.05, seeds 0-5, 30 000 and 100 000 steps) the gap
+left E[V* - J] / E[V* - J0] over X0 ~ U(-2, 2) (``learn.grid_scoring.grid_score``, the
+trapezoidal rule on the grid): V* the HJB solution on 1 201 points of [-6, 6], J the learned
+policy's value and J0 the trivial policy's (mean 0, the optimal variance), both by
+``hjb.gaussian_policy_value`` on the same grid.
 """
 
 from __future__ import annotations

@@ -584,6 +584,24 @@ def _finite_diagnosis(key: str, form: str, file: str = "fa_q_finite_diagnosis.js
 _GEN_DIAG = "fa_q_finite_diagnosis_generator.json"
 
 
+def _thousands(v: int) -> str:
+    """A whole number with thin groups of three digits: 20 000."""
+    return f"{v:,}".replace(",", " ")
+
+
+def _sac_nonlinear() -> str:
+    """Per problem: SAC's gap at its budget, and the fewest budget steps at which both runs of
+    each form of fa_q leave at most it (sac_nonlinear.json)."""
+    d = load("sac_nonlinear.json")
+    parts = []
+    for r in d["rows"]:
+        few = {f: "more than the largest budget" if v is None else f"{_thousands(v)} steps"
+               for f, v in r["fewest"].items()}  # fmt: skip
+        parts.append(f"{r['kind']} (problem {r['problem']}): SAC {100 * r['sac']['gap']:.1f} %; "
+                     f"generator form {few['generator']}, free form {few['free']}")  # fmt: skip
+    return "; ".join(parts)
+
+
 def _ergodic_diagnosis() -> str:
     """How many of the generator form's missed ergodic runs the free form misses too, and the
     largest error of the fitted u-parts r2 and b1 there (fa_q_ergodic_diagnosis.json)."""
@@ -924,6 +942,8 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "faq-family-finite-verdict": (lambda: _faq_family_verdict("finite"), str),
     # the generator form of q (fa_q_finite_diagnosis_generator.json, fa_q_family_*_generator)
     "faq-gen-ergodic-diag": (_ergodic_diagnosis, str),
+    "sac-nl-summary": (_sac_nonlinear, str),
+    "sac-nl-steps": (lambda: load("sac_nonlinear.json")["sac_steps"], _thousands),
     "faq-gen-diag-data-curvature": (
         lambda: _finite_diagnosis("data_curvature_error", "{:.2f}", _GEN_DIAG), str
     ),

@@ -38,6 +38,7 @@ depend on u would bias J wherever the increment's u-dependence is not all in thi
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -80,7 +81,8 @@ def read_generator(data: Transitions, d: Design, dt: float, cfg: Any) -> Generat
 
 
 def generator_system(data: Transitions, d: Design, gen: Generator, m: np.ndarray,
-                     s2: np.ndarray, dt: float, rho: float, lam: float, cfg: Any):  # fmt: skip
+                     s2: np.ndarray, dt: float, rho: float, lam: float,
+                     cfg: Any) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """The increment as F theta + y at every transition, with q of the generator form for the
     policy of mean ``m`` and variance ``s2`` there (module docstring): (F, y)."""
     x, u = data.x[:, 0], data.u[:, 0]
@@ -92,12 +94,14 @@ def generator_system(data: Transitions, d: Design, gen: Generator, m: np.ndarray
     return F, y + dt * 0.5 * lam * np.log(2 * math.pi * math.e * s2)
 
 
-def generator_coef(theta: np.ndarray, gen: Generator, cfg: Any, horizon: float | None):
+def generator_coef(
+    theta: np.ndarray, gen: Generator, cfg: Any, horizon: float | None
+) -> Callable[[np.ndarray, tuple, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """B and C of the generator form at states and times, as a function
     (x, t, mean) -> (B, C), ``t`` a tuple holding the times on a finite horizon (module
     docstring)."""
 
-    def coef(x: np.ndarray, t: tuple, mean: np.ndarray):
+    def coef(x: np.ndarray, t: tuple, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r1, r2, b1, a1, a2 = gen.at(x, cfg)
         g1, g2 = dpsi(x, cfg), d2psi(x, cfg)
         if horizon is not None:

@@ -169,11 +169,13 @@ class QFit:
     coef: Callable[[np.ndarray, tuple, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
-def free_coef(beta: np.ndarray, gamma: np.ndarray, cfg: FAQConfig, horizon: float | None):
+def free_coef(
+    beta: np.ndarray, gamma: np.ndarray, cfg: FAQConfig, horizon: float | None
+) -> Callable[[np.ndarray, tuple, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """b = beta'phi and c = gamma'phi (times the time polynomials on a finite ``horizon``) as
     a ``coef`` function of :class:`QFit`."""
 
-    def coef(x: np.ndarray, t: tuple, mean: np.ndarray):
+    def coef(x: np.ndarray, t: tuple, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         f = phi(x, cfg) if horizon is None else kron(legendre(t[0], horizon, cfg), phi(x, cfg))
         return f @ beta, f @ gamma
 
