@@ -1017,6 +1017,9 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
         _limit_share("limit-finite-2", "finite", "q-learning", 50000, 0.01), str
     ),
     "limit-finite2-q-medians": (_limit_medians("limit-finite-2", "finite", "q-learning"), str),
+    "limit-finite3-gen-50k": (
+        _limit_share("limit-finite-3", "finite", "q-learning, generator", 50000, 0.01), str
+    ),
     **{f"{key}-table": (_limit_table(key), str) for key in LIMIT_FILES},
     **{f"{key}-cells": (_limit_cells(key, "finite", "q-learning, generator"), str)
        for key in LIMIT_FILES},
