@@ -98,3 +98,60 @@ def test_the_gaussian_hamiltonian_is_the_quadrature_over_u():
         H = top + prob.lam * np.log(np.trapezoid(np.exp((f - top) / prob.lam), u[:, 0]))
         assert H == pytest.approx(prob.rho * v[k], abs=1e-8)
     assert np.allclose(gaussian_hamiltonian_2d(prob, x, p, P)[0], prob.rho * v, atol=1e-10)
+
+
+@pytest.mark.parametrize("m, seed", [(1, 3), (2, 4)])
+def test_the_two_state_policy_value_is_the_moment_equations_on_lq(m, seed):
+    """A linear-Gaussian policy that is not the optimum (its gain 0.7 times the optimum's,
+    offset 0.3, the covariance doubled) has a quadratic value on an LQ problem, which the
+    grid holds exactly: the policy-evaluation solve is the moment equations' value
+    (``evaluate_policy``) at every node to 1e-9 of its scale; with the optimum's own policy
+    it is the closed form's value."""
+    from exploratory import LQProblem, evaluate_policy, solve
+    from exploratory.hjb import gaussian_policy_value_2d
+    from exploratory.model.policy import LinearGaussianPolicy
+
+    p = LQProblem.random(2, m, 1, seed=seed)
+    star = solve(p).policy
+    pol = LinearGaussianPolicy(0.7 * star.mean_gain, 0.3 + 0 * star.mean_offset,
+                               2 * star.covariance)  # fmt: skip
+    ev = evaluate_policy(p, pol)
+    assert ev.admissible
+    for policy, exact in ((pol, ev.value), (star, solve(p).value)):
+        axes, J = gaussian_policy_value_2d(
+            p.as_diffusion(), lambda X, q=policy: X @ q.mean_gain.T + q.mean_offset,
+            lambda X, q=policy: np.broadcast_to(q.covariance, (len(X), m, m)),
+            ((-3, 3), (-3, 3)), 41,
+        )  # fmt: skip
+        X = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 2)
+        ref = np.asarray(exact(X), float).reshape(41, 41)
+        assert np.max(np.abs(J - ref)) < 1e-9 * max(1.0, np.max(np.abs(ref)))
+
+
+def test_the_two_state_policy_value_refuses_a_covariance_that_is_not_positive():
+    from exploratory import LQProblem
+    from exploratory.errors import ParameterError
+    from exploratory.hjb import gaussian_policy_value_2d
+
+    p = LQProblem.random(2, 1, 1, seed=3)
+    with pytest.raises(ParameterError, match="covariance"):
+        gaussian_policy_value_2d(
+            p.as_diffusion(), lambda X: np.zeros((len(X), 1)),
+            lambda X: np.zeros((len(X), 1, 1)), ((-3, 3), (-3, 3)), 21,
+        )  # fmt: skip
+
+
+def test_the_two_state_policy_value_of_the_solvers_optimum_is_its_value():
+    """On the coupled manufactured problem (nonlinear in the state), the solver's own Gibbs
+    policy, read at the grid's nodes, has the solver's value there to the solver's tolerance
+    (1e-8 of the value's scale): policy evaluation is the solver's fixed point."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from exploratory.hjb import gaussian_policy_value_2d
+
+    prob, _ = manufactured_problem_2d()
+    s = solve_hjb_2d(prob, ((-5, 5), (-5, 5)), 41, accuracy=None)
+    mean = RegularGridInterpolator(s.axes, s.mean, method="nearest")
+    cov = RegularGridInterpolator(s.axes, s.covariance, method="nearest")
+    axes, J = gaussian_policy_value_2d(prob, mean, cov, ((-5, 5), (-5, 5)), 41)
+    assert np.max(np.abs(J - s.value)) < 1e-8 * np.max(np.abs(s.value))

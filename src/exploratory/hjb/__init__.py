@@ -12,7 +12,7 @@ from .solver import (
     quadrature_hamiltonian,
     solve_hjb,
 )
-from .solver2d import HJB2DSolution, solve_hjb_2d
+from .solver2d import HJB2DSolution, gaussian_policy_value_2d, solve_hjb_2d
 
 __all__ = [
     "HJBSolution",
@@ -23,6 +23,7 @@ __all__ = [
     "gaussian_policy_value",
     "gaussian_policy_average",
     "gaussian_policy_value_finite",
+    "gaussian_policy_value_2d",
     "quadrature_hamiltonian",
     "solve_hjb",
     "solve_hjb_ergodic",

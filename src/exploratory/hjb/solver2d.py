@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -42,7 +43,7 @@ import scipy.sparse.linalg as spla
 from ..errors import NotSolvableError, ParameterError
 from ..model.diffusion import ControlledDiffusion
 
-__all__ = ["HJB2DSolution", "solve_hjb_2d", "gaussian_hamiltonian_2d"]
+__all__ = ["HJB2DSolution", "solve_hjb_2d", "gaussian_hamiltonian_2d", "gaussian_policy_value_2d"]
 
 _REF = "the exploratory HJB equation (14) with the Gibbs maximiser (17), in two states"
 
@@ -266,6 +267,42 @@ def solve_hjb_2d(
             "more points)", _REF,
         )  # fmt: skip
     return replace(sol, error_estimate=err, seconds=time.perf_counter() - t0)
+
+
+def gaussian_policy_value_2d(
+    model: ControlledDiffusion,
+    mean: Callable[[np.ndarray], np.ndarray],
+    covariance: Callable[[np.ndarray], np.ndarray],
+    domain: Any = ((-4.0, 4.0), (-4.0, 4.0)),
+    points: Any = 101,
+) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+    """(axes, J) of the Gaussian policy N(mean(x), covariance(x)) of a two-state model of the
+    solver's class on the grid: rho J = L_pi J + r~_pi + lam H(pi) at the interior nodes and
+    the solver's quadratic far field at the edges, one linear solve (the solver's
+    policy-evaluation step, :meth:`Grid2D.step` with no shift). ``mean`` maps states (k, 2) to
+    (k, m) and ``covariance`` to (k, m, m); J has shape (K1, K2). On an LQ problem a linear
+    policy's value is quadratic, which the discretisation holds exactly.
+
+    Raises:
+        ParameterError: a model of another size, a bad domain or grid, or a covariance that
+            is not symmetric positive definite (or a mean not finite) at an interior node.
+    """
+    (d1, d2), (K1, K2) = check_2d(model, domain, points)
+    g = Grid2D(model, d1, d2, K1, K2)
+    X = np.stack(np.meshgrid(*g.axes, indexing="ij"), axis=-1).reshape(-1, 2)[g.inner]
+    mu = np.asarray(mean(X), float).reshape(len(X), model.m)
+    cov = np.asarray(covariance(X), float).reshape(len(X), model.m, model.m)
+    sym = np.allclose(cov, np.swapaxes(cov, -1, -2))
+    if not (
+        np.all(np.isfinite(mu))
+        and np.all(np.isfinite(cov))
+        and sym
+        and np.all(np.linalg.eigvalsh(0.5 * (cov + np.swapaxes(cov, -1, -2))) > 0)
+    ):
+        raise ParameterError("covariance", "must be symmetric positive definite at every "
+                             "interior node (and the mean finite)", _REF)  # fmt: skip
+    v = g.step(np.zeros(K1 * K2), mu, cov, 0.0)
+    return g.axes, v.reshape(K1, K2)
 
 
 def _estimate(fine: HJB2DSolution, coarse: HJB2DSolution) -> float:
