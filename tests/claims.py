@@ -960,6 +960,11 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "hjb2d-121": (lambda: _hjb2d_row(121), str),
     "hjb2d-161": (lambda: _hjb2d_row(161), str),
     "hjb2d-lq-worst": (_hjb2d_lq_worst, sci(1)),
+    "hjb2d-mc": (
+        lambda: (lambda d: f"{d['extrapolated']:.4f} ± {d['stderr']:.4f} against "
+                 f"v*(x0) = {d['v_star']:.4f} (z = {d['z']:.2f})")(load("hjb2d_monte_carlo.json")),
+        str,
+    ),
     # the finite-horizon and ergodic HJB solvers (hjb_settings_accuracy.json)
     "hjb-finite-order": (lambda: load(_HS)["finite_one"]["order_value"], fixed(2)),
     "hjb-finite-400": (lambda: load(_HS)["finite_one"]["rows"][-1]["value"], sci(2)),
