@@ -47,9 +47,8 @@ def phi(x: np.ndarray, cfg: Any) -> np.ndarray:
 
 def dpsi(x: np.ndarray, cfg: Any) -> np.ndarray:
     """d psi / dx."""
-    z = (x[:, None] - _centres(cfg)[None, :]) / cfg.width
-    return np.column_stack([np.zeros_like(x), np.ones_like(x), 2 * x,
-                            -bumps(x, cfg) * z / cfg.width])  # fmt: skip
+    b = bumps(x, cfg) * (-(x[:, None] - _centres(cfg)[None, :]) / cfg.width**2)
+    return np.column_stack([np.zeros_like(x), np.ones_like(x), 2 * x, b])
 
 
 def d2psi(x: np.ndarray, cfg: Any) -> np.ndarray:
