@@ -92,9 +92,9 @@ def test_the_improvement_is_the_exact_policy_improvement_step(seed, q_form):
 def test_the_generator_maps_are_the_hamiltonians():
     """Read off the dynamics' fit of 20k steps of N(0, 1), the generator form's maps are the
     Hamiltonian's coefficients of the development problem: C_uu = D^2 K2, C_ux = (B + C D) K2
-    and c_u = B k1 (each per unit of K2 or k1), within 5 % (the drift's B is known from these
-    data to about 2 %; the noise's products far better). A map with B' for B, or without the
-    noise's cross term C D, is off by more."""
+    and c_u = B k1 (each per unit of K2 or k1), within 5 % on this seed (the drift's B, from
+    20 000 steps, moves by up to 6 % from seed to seed; the noise's D^2 far less). A map
+    without the noise's cross term C D is off by 17 %, one without B by 100 %."""
     from exploratory.learn.dynamics import fit_dynamics
 
     p = LQProblem(**FINITE)

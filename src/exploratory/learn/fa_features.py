@@ -22,8 +22,8 @@ from .transitions import Transitions
 #: A family of features: (states (k,), configuration) -> (k, features).
 Features = Callable[[np.ndarray, Any], np.ndarray]
 
-__all__ = ["Design", "design", "dpsi", "d2psi", "dynamics_fit", "kron", "legendre", "phi",
-           "psi", "quadratic"]  # fmt: skip
+__all__ = ["Design", "design", "dpsi", "d2psi", "dynamics_fit", "in_time", "kron", "legendre",
+           "phi", "psi", "quadratic"]  # fmt: skip
 
 
 def _centres(cfg: Any) -> np.ndarray:
@@ -66,6 +66,12 @@ def legendre(t: np.ndarray, T: float, cfg: Any) -> np.ndarray:
 def kron(L: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Row by row, every product of a time polynomial and a state feature."""
     return (L[:, :, None] * F[:, None, :]).reshape(F.shape[0], -1)
+
+
+def in_time(F: np.ndarray, t: tuple, horizon: float | None, cfg: Any) -> np.ndarray:
+    """State features ``F`` at states and times: as they are, or on a finite ``horizon`` times
+    the time polynomials at ``t[0]`` (``t`` the tuple of times the policies take)."""
+    return F if horizon is None else kron(legendre(t[0], horizon, cfg), F)
 
 
 @dataclass(frozen=True)

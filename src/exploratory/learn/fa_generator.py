@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from .fa_features import Design, d2psi, dpsi, dynamics_fit, kron, legendre, psi, quadratic
+from .fa_features import Design, d2psi, dpsi, dynamics_fit, in_time, psi, quadratic
 from .transitions import Transitions
 
 __all__ = ["Generator", "generator_coef", "generator_system", "read_generator"]
@@ -103,11 +103,8 @@ def generator_coef(
 
     def coef(x: np.ndarray, t: tuple, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r1, r2, b1, a1, a2 = gen.at(x, cfg)
-        g1, g2 = dpsi(x, cfg), d2psi(x, cfg)
-        if horizon is not None:
-            L = legendre(t[0], horizon, cfg)
-            g1, g2 = kron(L, g1), kron(L, g2)
-        Jx, Jxx = g1 @ theta, g2 @ theta
+        Jx = in_time(dpsi(x, cfg), t, horizon, cfg) @ theta
+        Jxx = in_time(d2psi(x, cfg), t, horizon, cfg) @ theta
         c = r2 + 0.5 * Jxx * a2
         return r1 + 2 * r2 * mean + Jx * b1 + 0.5 * Jxx * (a1 + 2 * a2 * mean), c
 

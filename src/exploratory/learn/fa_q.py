@@ -70,7 +70,7 @@ from ..errors import ParameterError
 from ..model.policy import GaussianPolicy
 from ..options import SEED, count, option, positive, tail_share
 from .collect import collect, start
-from .fa_features import design, dynamics_fit, kron, legendre, phi
+from .fa_features import design, dynamics_fit, in_time, phi
 from .fa_generator import Generator, generator_coef, generator_system, read_generator
 from .result import Progress
 from .transitions import Transitions
@@ -176,7 +176,7 @@ def free_coef(
     a ``coef`` function of :class:`QFit`."""
 
     def coef(x: np.ndarray, t: tuple, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        f = phi(x, cfg) if horizon is None else kron(legendre(t[0], horizon, cfg), phi(x, cfg))
+        f = in_time(phi(x, cfg), t, horizon, cfg)
         return f @ beta, f @ gamma
 
     return coef
