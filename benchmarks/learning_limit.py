@@ -52,12 +52,23 @@ REFERENCES = ("plug-in, true noise", "plug-in, true-noise weights")
 LEARNERS = {
     "scalar": ("q-learning", "plug-in"),
     "matrix": ("q-learning", "plug-in", "plug-in, true noise", "plug-in, true-noise weights"),
-    "finite": ("q-learning", "plug-in", "q-learning, generator"),
+    "finite": (
+        "q-learning",
+        "plug-in",
+        "q-learning, generator",
+        "q-learning, generator, value-weighted",
+    ),
     "ergodic": ("q-learning", "plug-in"),
 }
 #: Learners run as a named learner with one setting changed: ``exploratory learn --algorithm
 #: q-learning --q-form generator`` on the finite horizon.
-VARIANTS = {"q-learning, generator": ("q-learning", {"q_form": "generator"})}
+VARIANTS = {
+    "q-learning, generator": ("q-learning", {"q_form": "generator"}),
+    "q-learning, generator, value-weighted": (
+        "q-learning",
+        {"q_form": "generator", "weights": "value", "degree": 9},
+    ),
+}
 
 
 def problem(setting: str, seed: int):

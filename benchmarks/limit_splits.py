@@ -13,6 +13,11 @@ Fixed (committed) before any change of the learners that this comparison may pro
   and seeds no benchmark had used), fixed when ``limit-finite-2`` had shown the redesigned
   q-learner short of the limit, before the generator form of its q (``FiniteQConfig.q_form``)
   was run on it.
+* ``limit-finite-4`` is a fourth held-out split for the finite-horizon setting alone (problems
+  and seeds no benchmark had used), fixed when ``limit-finite-3`` had shown the generator form
+  short of the limit, and had become development for the change it prompted (J's weights with
+  its own Hessian, ``FiniteQConfig.weights``, and time polynomials of degree 9), before that
+  change was run on it.
 * ``limit-dev`` is for development: other problems, five learner seeds.
 * ``limit-matrix-2`` is a second held-out split for the matrix setting alone (problems and
   seeds no benchmark had used), fixed when the matrix rows of ``limit`` had prompted a change of
@@ -54,6 +59,10 @@ SPLITS = {
         "finite": range(9600, 9630),
         "seeds": tuple(range(960, 970)),
     },
+    "limit-finite-4": {
+        "finite": range(9700, 9730),
+        "seeds": tuple(range(970, 980)),
+    },
     "limit-dev": {
         "scalar": range(9500, 9510),
         "matrix": range(9500, 9505),
@@ -83,6 +92,8 @@ STATUS = {
     "(the change the matrix rows of the split limit prompted)",
     "limit-finite-3": "held out: fixed before the finite-horizon q-learner's generator form was "
     "run on it (the change the split limit-finite-2 prompted)",
+    "limit-finite-4": "held out: fixed before the finite-horizon q-learner's value weights and "
+    "degree-9 time polynomials were run on it (the change the split limit-finite-3 prompted)",
 }
 
 

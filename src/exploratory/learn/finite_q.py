@@ -107,6 +107,12 @@ class FiniteQConfig:
         "(generator)",
         choices=("fitted", "generator"),
     )
+    weights: str = option(
+        "noise",
+        "the martingale conditions' weights: the increments' noise up to J's Hessian (noise), "
+        "or with the Hessian of J's previous fit, J refitted twice (value)",
+        choices=("noise", "value"),
+    )
     seed: int = option(0, "seeds the environment and the action noise", SEED)
 
     def check(self, num_envs: int, episode: int) -> None:
@@ -130,6 +136,8 @@ class FiniteQConfig:
             raise ParameterError("seed", f"must be a non-negative integer, got {self.seed!r}")
         if self.q_form not in ("fitted", "generator"):
             raise ParameterError("q_form", f"must be fitted or generator, got {self.q_form!r}")
+        if self.weights not in ("noise", "value"):
+            raise ParameterError("weights", f"must be noise or value, got {self.weights!r}")
 
 
 def _basis(t: np.ndarray, T: float, degree: int) -> np.ndarray:
@@ -186,14 +194,18 @@ def _solve(Z, design, target) -> np.ndarray:
     return np.linalg.solve(A + 1e-10 * scale * np.eye(A.shape[0]), Z.T @ target)
 
 
-def _noise_weights(fit, dt: float) -> np.ndarray:
-    """Inverse variances of each step's increment noise with the control variates, up to the
-    value's Hessian: 1/2 tr(S^2) dt^2 (S = the noise fit at the step), floored at 1e-2 times
-    their median (as :mod:`.critic` weights). The Hessian K2(t) of the fitted J is left out:
-    a first fit's K2(t) near 0 at some times gave those steps up to 100 times the others'
-    weight, and on development problems J's refit then swung (K2 at -0.06 for -0.55 at one
-    time of one round)."""
-    var = 0.5 * np.einsum("pij,pji->p", fit.noise, fit.noise) * dt**2
+def _noise_weights(fit, dt: float, K2: np.ndarray | None = None) -> np.ndarray:
+    """Inverse variances of each step's increment noise with the control variates: the
+    residual's part 1/2 e'K2 e - 1/2 tr(S K2) dt, e ~ N(0, S dt), has variance
+    1/2 tr((S K2)^2) dt^2 (S = the noise fit at the step, K2 = J's Hessian there), floored at
+    1e-2 times their median (as :mod:`.critic` weights). Without ``K2`` (per sample), K2 is
+    left out (taken as I): a first fit's K2(t) near 0 at some times gave those steps up to 100
+    times the others' weight, and on development problems J's refit then swung (K2 at -0.06
+    for -0.55 at one time of one round). With it (``FiniteQConfig.weights = "value"``, K2
+    from J's previous fit), a problem whose K2(t) spans orders of magnitude over [0, T] no
+    longer lets the times of large K2, and large noise, decide J where K2 is small."""
+    SK = fit.noise if K2 is None else np.einsum("pij,pjk->pik", fit.noise, K2)
+    var = 0.5 * np.einsum("pij,pji->p", SK, SK) * dt**2
     return 1.0 / np.maximum(var, 1e-2 * np.median(var) + 1e-300)
 
 
@@ -364,7 +376,7 @@ def _growing(store, pol: TimeVaryingPolicy, env, done: int) -> list[Event]:
 
 def _round(store, pol, env, cfg, done, events) -> TimeVaryingPolicy:
     """One critic fit on all data and the Gibbs step (the current policy if there is none)."""
-    gibbs, kept = improvement(store, pol, env, cfg.degree, cfg.q_form)
+    gibbs, kept = improvement(store, pol, env, cfg.degree, cfg.q_form, cfg.weights)
     if kept == len(gibbs.t):
         events.append(Event(done, "no-gibbs", "C_uu(t) not negative definite at any t", pol))
         return pol
@@ -381,13 +393,14 @@ def _round(store, pol, env, cfg, done, events) -> TimeVaryingPolicy:
 
 def improvement(
     store: Episodes, pol: TimeVaryingPolicy, env: LQVectorEnv, degree: int,
-    q_form: str = "fitted",
+    q_form: str = "fitted", weights: str = "noise",
 ) -> tuple[TimeVaryingPolicy, int]:  # fmt: skip
     """The Gibbs policy of the q-function of ``pol`` fitted on ``store`` (before the trust
     region), and the number of step times at which q has none and ``pol`` is kept there
     (module docstring: the rewards read off, the martingale conditions with the terminal
     control variate, weighted, then q's u-part in the class of LQ q-functions, its maps
-    fitted or, in the generator form, :func:`generator_maps`)."""
+    fitted or, in the generator form, :func:`generator_maps`; ``weights`` as
+    ``FiniteQConfig.weights``)."""
     n, m = _sizes(env)
     fit = fit_dynamics(store.data, env.dt)
     reward, h = _reward_fits(store, n, env.dt)
@@ -397,6 +410,10 @@ def improvement(
     w = _noise_weights(fit, env.dt)
     theta = _solve(Z * w[:, None], design, y)
     ks, _ = store.arrays()
+    for _ in range(2 if weights == "value" else 0):  # J refitted with its own Hessian
+        tri = _value_tables(theta[:nv], ks * env.dt, env.episode, degree)[:, 1 + n :]
+        w = _noise_weights(fit, env.dt, sym_from(tri, n))
+        theta = _solve(Z * w[:, None], design, y)
     known = _reward_u_part(reward, n, m)
     if q_form == "generator":
         psi = generator_maps(fit, n, m)
