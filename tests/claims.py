@@ -173,7 +173,17 @@ LIMIT_REFERENCE_NAMES = ("plug-in, true noise", "plug-in, true-noise weights")
 LIMIT_FILES = {
     "limit-dev-generator": ("learning_limit_limit-dev_finite_q-learning-generator.json",),
     "limit-finite-3": ("learning_limit_limit-finite-3_finite_q-learning-generator.json",),
+    "limit-finite-4": (
+        "learning_limit_limit-finite-4_finite_q-learning-generator-value-weighted.json",
+    ),
 }
+#: The learner of each of ``LIMIT_FILES`` (the generator form where not named).
+LIMIT_FILE_LEARNER = {"limit-finite-4": "q-learning, generator, value-weighted"}
+
+
+def _file_learner(key: str) -> str:
+    """The learner of the result set ``key`` of ``LIMIT_FILES``."""
+    return LIMIT_FILE_LEARNER.get(key, "q-learning, generator")
 
 
 def _limit_rows(split: str) -> list[dict]:
@@ -262,6 +272,23 @@ def _limit_cells(split: str, setting: str, learner: str) -> Callable[[], str]:
         ]
         k = sum(r["at_limit"] for r in rows)
         return f"at the limit in {k} of {len(rows)} cells ({'; '.join(cells)})"
+
+    return read
+
+
+def _limit_misses(key: str, steps: int, tol: float, problems: tuple[int, ...]):
+    """'p: k of n (the efficient plug-in j)' per problem: the runs of the result set ``key`` of
+    ``LIMIT_FILES`` beyond ``tol`` at ``steps``, and the efficient plug-in's at their noise."""
+
+    def read() -> str:
+        runs = [r for f in LIMIT_FILES[key] for r in load(f)["runs"] if r["steps"] == steps]
+        out = []
+        for p in problems:
+            sel = [r for r in runs if r["problem"] == p]
+            k = sum(r["worst"] > tol for r in sel)
+            j = sum(r["plug_in"] > tol for r in sel)
+            out.append(f"{p}: {k} of {len(sel)} (the efficient plug-in {j})")
+        return "; ".join(out)
 
     return read
 
@@ -1026,10 +1053,19 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
         _limit_share("limit-finite-3", "finite", "q-learning, generator", 50000, 0.01), str
     ),
     **{f"{key}-table": (_limit_table(key), str) for key in LIMIT_FILES},
-    **{f"{key}-cells": (_limit_cells(key, "finite", "q-learning, generator"), str)
+    **{f"{key}-cells": (_limit_cells(key, "finite", _file_learner(key)), str)
        for key in LIMIT_FILES},
-    **{f"{key}-medians": (_limit_medians(key, "finite", "q-learning, generator"), str)
+    **{f"{key}-medians": (_limit_medians(key, "finite", _file_learner(key)), str)
        for key in LIMIT_FILES},
+    "limit-finite4-vw-50k": (
+        _limit_share("limit-finite-4", "finite", _file_learner("limit-finite-4"), 50000, 0.01),
+        str,
+    ),
+    "limit-finite-3-misses": (_limit_misses("limit-finite-3", 50000, 0.01, (9604, 9605, 9621)),
+                              str),
+    "limit-finite-4-agree": (
+        _limit_agreement("limit-finite-4", "finite", _file_learner("limit-finite-4"), 50000), str
+    ),
     "limit-finite2-q-agree": (
         _limit_agreement("limit-finite-2", "finite", "q-learning", 50000), str
     ),

@@ -114,14 +114,12 @@ def test_the_rounds_are_capped_by_the_episodes_the_budget_holds():
     assert res.env_steps == 6_000
 
 
-@pytest.mark.parametrize("seed", [9500, 9501, 9506, 9508, 9509])
-def test_degree_five_time_polynomials_represent_the_optimum_q(seed):
-    """The learner's time basis is not what limits it: the optimum's own q-coefficients
-    C_uu(t) = D^2 K2(t) - N, C_ux(t) = (B + C D) K2(t) - R and c_u(t) = B k1(t) - Q (the
-    Hamiltonian's u-part at the optimal value), each projected by least squares on Legendre
-    polynomials of degree 5 in t over the step times, give a Gibbs policy within 1e-3 of the
-    gap (development problems of the limit's splits, among them the stiffest, 9501, where
-    C_uu runs from -203 to -4)."""
+def _projected_optimum(seed: int, degree: int) -> tuple[bool, float]:
+    """The optimum's own q-coefficients C_uu(t) = D^2 K2(t) - N, C_ux(t) = (B + C D) K2(t) - R
+    and c_u(t) = B k1(t) - Q (the Hamiltonian's u-part at the optimal value), each projected by
+    least squares on Legendre polynomials of ``degree`` in t over the step times: whether the
+    projected C_uu is negative at every step time, and if so the exact worst gap of the Gibbs
+    policy they give (inf if not)."""
     from numpy.polynomial import legendre
 
     from exploratory.learn.scoring import score_policy, worst_gap
@@ -134,7 +132,7 @@ def test_degree_five_time_polynomials_represent_the_optimum_q(seed):
     t = np.arange(round(T / 0.01) + 1) * 0.01
     K2 = np.array([float(sol.coefficients(s)[0][0, 0]) for s in t])
     k1 = np.array([float(sol.coefficients(s)[1][0]) for s in t])
-    V = legendre.legvander(2 * t / T - 1, FiniteQConfig().degree)
+    V = legendre.legvander(2 * t / T - 1, degree)
 
     def proj(y: np.ndarray) -> np.ndarray:
         return V @ np.linalg.lstsq(V, y, rcond=None)[0]
@@ -142,10 +140,69 @@ def test_degree_five_time_polynomials_represent_the_optimum_q(seed):
     Cuu = proj(d["D"] ** 2 * K2 - d["N"])
     Cux = proj((d["B"] + d["C"] * d["D"]) * K2 - d["R"])
     cu = proj(d["B"] * k1 - d["Q"])
-    assert np.all(Cuu < 0)
+    if not np.all(Cuu < 0):
+        return False, float("inf")
     pol = TimeVaryingPolicy(t, (-Cux / Cuu)[:, None, None], (-cu / Cuu)[:, None],
                             (-p.lam / Cuu)[:, None, None])  # fmt: skip
-    assert worst_gap(score_policy(p, pol)) < 1e-3
+    return True, worst_gap(score_policy(p, pol))
+
+
+@pytest.mark.parametrize("seed", [9500, 9501, 9506, 9508, 9509])
+def test_degree_five_time_polynomials_represent_the_optimum_q(seed):
+    """On development problems of the limit's splits (among them the stiffest, 9501, where
+    C_uu runs from -203 to -4), the optimum's q-coefficients projected on polynomials of the
+    default degree 5 in t give a Gibbs policy within 1e-3 of the gap."""
+    negative, gap = _projected_optimum(seed, FiniteQConfig().degree)
+    assert negative and gap < 1e-3
+
+
+def test_degree_five_does_not_represent_a_value_whose_curvature_spans_four_decades():
+    """Problem 9621 of the family (T = 2.62, K2(t) from -187 at t = 0 to -0.016 at T): on
+    polynomials of degree 5 in t the optimum's C_uu is not negative at every step time, so q
+    has no Gibbs policy at some; on degree 9, the degree of the value-weighted variant, the
+    Gibbs policy is within 1e-6 of the gap (measured 5e-8)."""
+    assert not _projected_optimum(9621, 5)[0]
+    negative, gap = _projected_optimum(9621, 9)
+    assert negative and gap < 1e-6
+
+
+def test_value_weights_are_the_inverse_variance_of_the_residual_part():
+    """The increment's residual part 1/2 e'K2 e - 1/2 tr(S K2) dt, e ~ N(0, S dt), has variance
+    1/2 tr((S K2)^2) dt^2: the weights with J's Hessian are its inverse, checked by Monte Carlo
+    (400 000 draws, within 2 %), and without it they are those with K2 = I."""
+    from types import SimpleNamespace
+
+    from exploratory.learn.finite_q import _noise_weights
+
+    rng = np.random.default_rng(7)
+    S = np.array([[0.5, 0.2], [0.2, 0.3]])
+    K2 = np.array([[-3.0, 1.0], [1.0, -0.5]])
+    dt = 0.01
+    e = rng.multivariate_normal(np.zeros(2), S * dt, size=400_000)
+    part = 0.5 * np.einsum("pi,ij,pj->p", e, K2, e) - 0.5 * np.trace(S @ K2) * dt
+    fit = SimpleNamespace(noise=np.broadcast_to(S, (4, 2, 2)))
+    w = _noise_weights(fit, dt, np.broadcast_to(K2, (4, 2, 2)))
+    assert np.allclose(w, w[0])
+    assert abs(1 / w[0] / np.var(part) - 1) < 0.02
+    eye = _noise_weights(fit, dt, np.broadcast_to(np.eye(2), (4, 2, 2)))
+    assert np.allclose(_noise_weights(fit, dt), eye)
+
+
+def test_value_weights_keep_q_concave_on_a_value_spanning_four_decades():
+    """Problem 9621, 50k steps, one run seed of the split on which the change was developed:
+    with the noise weights (K2 left out), J's fitted Hessian changed sign and q had no Gibbs
+    policy at any time in one round of nine at degree 5 (measured worst gap 180 %) and in five
+    at degree 9 (9.2 %); with J's own Hessian in the weights and degree 9, q is concave at
+    every time of every round and the worst gap is below 5 % (measured 1.1 %; the efficient
+    plug-in's at the run's own noise is 0.03 %)."""
+    from exploratory.learn.scoring import score_policy, worst_gap
+
+    p = finite_problem(9621)
+    cfg = FiniteQConfig(steps=50_000, seed=6012817772211748563, q_form="generator",
+                        weights="value", degree=9)  # fmt: skip
+    res = finite_horizon_q_learning(LQVectorEnv(10, p), cfg)
+    assert res.count("no-gibbs") == 0
+    assert worst_gap(score_policy(p, res.policy)) < 0.05
 
 
 @pytest.mark.parametrize("seed", [5432022789369079976, 6963636962138936198])
