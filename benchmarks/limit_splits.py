@@ -18,6 +18,10 @@ Fixed (committed) before any change of the learners that this comparison may pro
   short of the limit, and had become development for the change it prompted (J's weights with
   its own Hessian, ``FiniteQConfig.weights``, and time polynomials of degree 9), before that
   change was run on it.
+* ``limit-matrix-3`` is a third held-out split for the matrix setting alone (problems and
+  seeds no benchmark had used), fixed when development runs had shown the noise fit's
+  calibration check stopping the reweighting after its first pass where the noise has fewer
+  Brownian motions than states, before the corrected check was run on it.
 * ``limit-dev`` is for development: other problems, five learner seeds.
 * ``limit-matrix-2`` is a second held-out split for the matrix setting alone (problems and
   seeds no benchmark had used), fixed when the matrix rows of ``limit`` had prompted a change of
@@ -63,6 +67,10 @@ SPLITS = {
         "finite": range(9700, 9730),
         "seeds": tuple(range(970, 980)),
     },
+    "limit-matrix-3": {
+        "matrix": range(9800, 9820),
+        "seeds": tuple(range(980, 990)),
+    },
     "limit-dev": {
         "scalar": range(9500, 9510),
         "matrix": range(9500, 9505),
@@ -92,6 +100,8 @@ STATUS = {
     "(the change the matrix rows of the split limit prompted)",
     "limit-finite-3": "held out: fixed before the finite-horizon q-learner's generator form was "
     "run on it (the change the split limit-finite-2 prompted)",
+    "limit-matrix-3": "held out: fixed before the noise fit's corrected calibration check was "
+    "run on it (the change development runs of the matrix learners prompted)",
     "limit-finite-4": "held out: fixed before the finite-horizon q-learner's value weights and "
     "degree-9 time polynomials were run on it (the change the split limit-finite-3 prompted)",
 }

@@ -319,3 +319,40 @@ def test_the_noise_fit_keeps_its_forms_with_fewer_brownian_motions_than_states()
     assert np.max(np.abs(forms(Q) - forms(true))) < 0.03 * np.max(np.abs(true))
     k = p.n * (p.n + p.m + 1)
     assert np.min(np.linalg.eigvalsh(fit.W.reshape(k, k))) > -1e-10
+
+
+def test_a_right_fit_of_a_rank_one_noise_in_two_states_is_calibrated():
+    """Two states, one Brownian motion (development problem 9504 of the limit's splits, 50k
+    steps at the optimum's mean with exploration variance 1, one development run seed). The
+    residuals' e'S^{-1}e/dt has mean tr(S^{-1}(S - floor I)), near the noise's rank 1, not
+    n = 2; against n, a right fit scored 0.499 against the threshold 0.5, the reweighting was
+    stopped after its first pass, and the drift's error was 16 times that of the generalised
+    least squares with the true noise (0.071 against 0.0044). It is now within 20 % of it."""
+    from exploratory.testing.family import matrix_problem
+
+    p = matrix_problem(9504)
+    assert (p.n, p.C.shape[0]) == (2, 1)
+    data = _data(p, explore(solve(p).policy, 1.0), 50_000, 6669070552978787213)
+    fit = fit_dynamics(data, 0.01)
+    err = np.linalg.norm(np.concatenate([fit.A - p.A, fit.B - p.B], axis=1))
+    assert err < 1.2 * _true_noise_drift_error(p, data, 0.01)
+
+
+def _true_noise_drift_error(p, data, dt: float) -> float:
+    """The error of (A, B) by generalised least squares of dX/dt on (1, x, u), weighted by
+    dt (S + f I)^-1 with S the true noise and f 1e-3 of its median trace / n (the fit's own
+    floor, since a rank-one S is singular)."""
+    x, u = data.x, data.u
+    n = x.shape[1]
+    sig = np.einsum("jab,kb->kaj", p.C, x) + np.einsum("jab,kb->kaj", p.D, u)
+    S = np.einsum("kaj,kbj->kab", sig, sig)
+    f = 1e-3 * float(np.median(np.trace(S, axis1=1, axis2=2))) / n
+    W = dt * np.linalg.inv(S + f * np.eye(n))
+    F = np.concatenate([np.ones((len(x), 1)), x, u], axis=1)
+    y = (data.xn - x) / dt
+    k = F.shape[1]
+    normal = np.einsum("kab,ki,kj->aibj", W, F, F).reshape(n * k, n * k)
+    coef = np.linalg.solve(normal, np.einsum("kab,kb,ki->ai", W, y, F).reshape(n * k))
+    coef = coef.reshape(n, k)
+    return float(np.linalg.norm(np.concatenate([coef[:, 1 : 1 + n] - p.A,
+                                                coef[:, 1 + n :] - p.B], axis=1)))  # fmt: skip

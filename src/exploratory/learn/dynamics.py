@@ -250,13 +250,21 @@ def _floored(S: np.ndarray, level: float) -> np.ndarray:
     return S + level * np.eye(S.shape[1])
 
 
-def _calibrated(e: np.ndarray, S: np.ndarray, dt: float) -> bool:
-    """Whether the noise model S matches the residuals e as a whole: the mean of |e|^2/dt
-    against that of tr S, and the mean of e'S^{-1}e/(n dt) against 1, both within a factor
-    2 (for a right S both are 1 up to sampling noise of order 1/sqrt(transitions))."""
+def _calibrated(e: np.ndarray, S: np.ndarray, dt: float, level: float = 0.0) -> bool:
+    """Whether the noise model S (floored at ``level``) matches the residuals e as a whole:
+    the mean of |e|^2/dt against that of tr S, and the mean of e'S^{-1}e/dt against that of
+    tr(S^{-1}(S - level I)) = n - level tr S^{-1}, both within a factor 2. For a right S both
+    ratios are 1 up to sampling noise of order 1/sqrt(transitions): e has covariance
+    (S - level I) dt, so the second mean is n where the noise has full rank, and near the
+    noise's rank where it is singular (fewer Brownian motions than states), whose null
+    directions the floor alone fills. (Against n alone, a right fit of a noise of rank 1 in
+    two states scored 1/2, at the threshold, and on some runs the reweighting was stopped
+    after its first pass, with a drift several times less precise.)"""
     n = e.shape[1]
     raw = float(np.mean(np.sum(e * e, axis=1)) / dt) / float(np.mean(np.trace(S, axis1=1, axis2=2)))
-    z = float(np.mean(np.einsum("ka,kab,kb->k", e, np.linalg.inv(S), e))) / (n * dt)
+    Sinv = np.linalg.inv(S)
+    expected = n - level * float(np.mean(np.trace(Sinv, axis1=1, axis2=2)))
+    z = float(np.mean(np.einsum("ka,kab,kb->k", e, Sinv, e))) / (dt * expected)
     return 0.5 < raw < 2.0 and 0.5 < z < 2.0
 
 
@@ -279,7 +287,7 @@ def fit_dynamics(data: Transitions, dt: float, floor: float = 1e-3) -> DynamicsF
             level = max(floor * float(np.median(np.sum(e * e, axis=1))) / (n * dt), 1e-300)
         W, S_new = _noise_fit(F2, F1, e, dt, S)
         S_new = _floored(S_new, level)
-        if kept is not None and not _calibrated(e, S_new, dt):
+        if kept is not None and not _calibrated(e, S_new, dt, level):
             break  # the reweighting ran away: keep the last calibrated fit
         kept, S = (coef, cov, bhat, e, W, S_new), S_new
     coef, cov, bhat, e, W, S = kept
