@@ -60,10 +60,16 @@ LEARNERS = {
     ),
     "ergodic": ("q-learning", "plug-in"),
 }
-#: Learners run as a named learner with one setting changed: ``exploratory learn --algorithm
-#: q-learning --q-form generator`` on the finite horizon.
+#: Learners run as a named learner with settings changed: on the finite horizon, ``exploratory
+#: learn --algorithm q-learning --q-form generator --weights noise --degree 5`` and the same with
+#: ``--weights value --degree 9``. (The finite-horizon ``q-learning`` is the learner's default
+#: at the run's code commit: ``--q-form fitted --weights noise --degree 5`` until the default
+#: became the value-weighted generator form.)
 VARIANTS = {
-    "q-learning, generator": ("q-learning", {"q_form": "generator"}),
+    "q-learning, generator": (
+        "q-learning",
+        {"q_form": "generator", "weights": "noise", "degree": 5},
+    ),
     "q-learning, generator, value-weighted": (
         "q-learning",
         {"q_form": "generator", "weights": "value", "degree": 9},

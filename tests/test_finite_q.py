@@ -150,9 +150,10 @@ def _projected_optimum(seed: int, degree: int) -> tuple[bool, float]:
 @pytest.mark.parametrize("seed", [9500, 9501, 9506, 9508, 9509])
 def test_degree_five_time_polynomials_represent_the_optimum_q(seed):
     """On development problems of the limit's splits (among them the stiffest, 9501, where
-    C_uu runs from -203 to -4), the optimum's q-coefficients projected on polynomials of the
-    default degree 5 in t give a Gibbs policy within 1e-3 of the gap."""
-    negative, gap = _projected_optimum(seed, FiniteQConfig().degree)
+    C_uu runs from -203 to -4), the optimum's q-coefficients projected on polynomials of
+    degree 5 in t (the default until the value weights) give a Gibbs policy within 1e-3 of the
+    gap."""
+    negative, gap = _projected_optimum(seed, 5)
     assert negative and gap < 1e-3
 
 
@@ -208,11 +209,13 @@ def test_value_weights_keep_q_concave_on_a_value_spanning_four_decades():
 @pytest.mark.parametrize("seed", [5432022789369079976, 6963636962138936198])
 def test_the_learner_reaches_a_tenth_of_a_percent_on_a_development_problem(seed):
     """Development problem 9502 of the limit's splits (T = 0.69), 50k steps, two of the
-    development split's run seeds: the exact worst gap is below 0.1 % (measured: 8.6e-5 and
+    development split's run seeds, the fitted form (the default until the value weights): the
+    exact worst gap is below 0.1 % (measured: 8.6e-5 and
     4.0e-4). Without the terminal reward's control variate, the weights treat the last steps'
     noise of order sqrt(dt) as of order dt, and the gaps on these runs were 3.3e-3 and 1.4e-3."""
     from exploratory.learn.scoring import score_policy, worst_gap
 
     p = finite_problem(9502)
-    res = finite_horizon_q_learning(LQVectorEnv(10, p), FiniteQConfig(steps=50_000, seed=seed))
+    cfg = FiniteQConfig(steps=50_000, seed=seed, q_form="fitted", weights="noise", degree=5)
+    res = finite_horizon_q_learning(LQVectorEnv(10, p), cfg)
     assert worst_gap(score_policy(p, res.policy)) < 1e-3

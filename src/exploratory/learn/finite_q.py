@@ -29,10 +29,20 @@ Zhou, "q-Learning in continuous time" (JMLR 2023), with time in the features:
   times the unknowns, and on development problems C_uu(t) came out near 0 or positive at
   some times where the truth was -4.) The features are centred under pi_t, so the conditions
   stay linear (:mod:`.critic`, whose features are reused).
-* **the generator form** (``q_form = "generator"``): the same maps read off the dynamics' fit
-  (:mod:`.dynamics`: the drift's B and the noise's quadratic form), not fitted from the
-  increments' u-dependence, whose noise is of the order of that signal per step
+* **the generator form** (``q_form = "generator"``, the default): the same maps read off the
+  dynamics' fit (:mod:`.dynamics`: the drift's B and the noise's quadratic form), not fitted
+  from the increments' u-dependence, whose noise is of the order of that signal per step
   (:func:`generator_maps`). The critic is the same.
+* **J weighted with its own Hessian** (``weights = "value"``, the default): J refitted twice,
+  each step weighted by the inverse variance of its residual noise with K2 of J's previous
+  fit (:func:`_noise_weights`), and time polynomials of degree 9 (``degree``): a problem whose
+  K2(t) spans orders of magnitude over [0, T] no longer lets the times of large K2 decide J
+  where K2 is small, and degree 5 could not hold such a J.
+
+The defaults are the form that is at the information limit on a held-out split
+(``docs/learning.md``, "J's weights with its own Hessian, and degree 9 in t"); until then they
+were ``q_form = "fitted"``, ``weights = "noise"``, ``degree = 5``, which give that learner bit
+for bit.
 * **the improvement**: the Gibbs policy of q at every step time, N(-C_uu^{-1}(C_ux x + c_u),
   -lam C_uu^{-1}), tabulated on the steps' times (a
   :class:`~exploratory.model.policy.TimeVaryingPolicy`), within a trust region per step time
@@ -88,7 +98,7 @@ class FiniteQConfig:
         "episode of every copy: fewer when the budget holds fewer episodes, with an event)",
         ROUNDS,
     )
-    degree: int = option(5, "the degree in t of the polynomial coefficients of J and q", ROUNDS)
+    degree: int = option(9, "the degree in t of the polynomial coefficients of J and q", ROUNDS)
     init_variance: float = option(
         1.0, "the variance of the first policy, N(0, init_variance I)", positive
     )
@@ -102,13 +112,13 @@ class FiniteQConfig:
         positive,
     )
     q_form: str = option(
-        "fitted",
+        "generator",
         "q's u-part maps: fitted from the increments (fitted), or read off the dynamics' fit "
         "(generator)",
         choices=("fitted", "generator"),
     )
     weights: str = option(
-        "noise",
+        "value",
         "the martingale conditions' weights: the increments' noise up to J's Hessian (noise), "
         "or with the Hessian of J's previous fit, J refitted twice (value)",
         choices=("noise", "value"),
@@ -393,7 +403,7 @@ def _round(store, pol, env, cfg, done, events) -> TimeVaryingPolicy:
 
 def improvement(
     store: Episodes, pol: TimeVaryingPolicy, env: LQVectorEnv, degree: int,
-    q_form: str = "fitted", weights: str = "noise",
+    q_form: str = "generator", weights: str = "value",
 ) -> tuple[TimeVaryingPolicy, int]:  # fmt: skip
     """The Gibbs policy of the q-function of ``pol`` fitted on ``store`` (before the trust
     region), and the number of step times at which q has none and ``pol`` is kept there
