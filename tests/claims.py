@@ -340,15 +340,33 @@ _SETTING_NAMES = {"scalar": "scalar discounted", "matrix": "matrix discounted",
                   "finite": "finite horizon", "ergodic": "ergodic"}  # fmt: skip
 
 
-def _matrix2(learner: str, tol: float) -> Callable[[], str]:
-    """'share (limit L)' of a learner on the second held-out matrix split."""
+def _matrix2(learner: str, tol: float, split: str = "limit-matrix-2") -> Callable[[], str]:
+    """'share (limit L)' of a learner on a held-out matrix split of its own (the second, or
+    ``split``)."""
 
     def read() -> str:
-        rows = load("learning_limit_limit-matrix-2_matrix_q-learning-plug-in.json")["summary"]
+        rows = load(f"learning_limit_{split}_matrix_q-learning-plug-in.json")["summary"]
         (r,) = [x for x in rows if x["learner"] == learner and x["tolerance"] == tol]
         return f"{100 * r['share']:.1f} % (limit {100 * r['limit']:.1f} %)"
 
     return read
+
+
+def _matrix3_rank_one() -> str:
+    """On limit-matrix-3's problems of three states and one Brownian motion: 'k of n runs'
+    beyond 0.2 % for each learner and for the efficient plug-in at the runs' own noise."""
+    from exploratory.testing.family import matrix_problem
+
+    res = load("learning_limit_limit-matrix-3_matrix_q-learning-plug-in.json")
+    probs = sorted({r["problem"] for r in res["runs"]})
+    sel = [p for p in probs if (matrix_problem(p).n, matrix_problem(p).d) == (3, 1)]
+    out = []
+    for name in ("q-learning", "plug-in"):
+        runs = [r for r in res["runs"] if r["learner"] == name and r["problem"] in sel]
+        out.append(f"{name} {sum(r['worst'] > 0.002 for r in runs)} of {len(runs)}")
+    runs = [r for r in res["runs"] if r["learner"] == "q-learning" and r["problem"] in sel]
+    eff = sum(r["plug_in"] > 0.002 for r in runs)
+    return f"problems {', '.join(map(str, sel))}: {'; '.join(out)}; the efficient plug-in {eff}"
 
 
 def _limit_where(split: str) -> Callable[[], str]:
@@ -1028,6 +1046,11 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
                                             50000, 0.01), str),
     "limit-matrix-weights-02": (_limit_share("limit", "matrix", "plug-in, true-noise weights",
                                              50000, 0.002), str),
+    "limit-matrix3-q-1": (_matrix2("q-learning", 0.01, "limit-matrix-3"), str),
+    "limit-matrix3-q-02": (_matrix2("q-learning", 0.002, "limit-matrix-3"), str),
+    "limit-matrix3-plug-1": (_matrix2("plug-in", 0.01, "limit-matrix-3"), str),
+    "limit-matrix3-plug-02": (_matrix2("plug-in", 0.002, "limit-matrix-3"), str),
+    "limit-matrix3-rank-one": (_matrix3_rank_one, str),
     "limit-matrix2-q-1": (_matrix2("q-learning", 0.01), str),
     "limit-matrix2-q-02": (_matrix2("q-learning", 0.002), str),
     "limit-matrix2-plug-1": (_matrix2("plug-in", 0.01), str),
