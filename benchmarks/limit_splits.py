@@ -22,6 +22,11 @@ Fixed (committed) before any change of the learners that this comparison may pro
   seeds no benchmark had used), fixed when development runs had shown the noise fit's
   calibration check stopping the reweighting after its first pass where the noise has fewer
   Brownian motions than states, before the corrected check was run on it.
+* ``limit-matrix-4`` is a fourth held-out split for the matrix setting alone (problems and
+  seeds no benchmark had used), fixed when ``limit-matrix-3`` had shown both matrix learners
+  short of the limit on the problems of three states and one Brownian motion, and had become
+  development for the change it prompted (the noise tensor of the lowest rank the residuals
+  allow), before that change was run on it.
 * ``limit-dev`` is for development: other problems, five learner seeds.
 * ``limit-matrix-2`` is a second held-out split for the matrix setting alone (problems and
   seeds no benchmark had used), fixed when the matrix rows of ``limit`` had prompted a change of
@@ -71,6 +76,10 @@ SPLITS = {
         "matrix": range(9800, 9820),
         "seeds": tuple(range(980, 990)),
     },
+    "limit-matrix-4": {
+        "matrix": range(9900, 9920),
+        "seeds": tuple(range(990, 1000)),
+    },
     "limit-dev": {
         "scalar": range(9500, 9510),
         "matrix": range(9500, 9505),
@@ -102,6 +111,8 @@ STATUS = {
     "run on it (the change the split limit-finite-2 prompted)",
     "limit-matrix-3": "held out: fixed before the noise fit's corrected calibration check was "
     "run on it (the change development runs of the matrix learners prompted)",
+    "limit-matrix-4": "held out: fixed before the noise fit of the lowest rank the residuals "
+    "allow was run on it (the change the split limit-matrix-3 prompted)",
     "limit-finite-4": "held out: fixed before the finite-horizon q-learner's value weights and "
     "degree-9 time polynomials were run on it (the change the split limit-finite-3 prompted)",
 }

@@ -356,3 +356,26 @@ def _true_noise_drift_error(p, data, dt: float) -> float:
     coef = coef.reshape(n, k)
     return float(np.linalg.norm(np.concatenate([coef[:, 1 : 1 + n] - p.A,
                                                 coef[:, 1 + n :] - p.B], axis=1)))  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", [9503, 9808])
+def test_the_noise_fit_has_the_rank_of_the_noise(seed):
+    """A noise sum_j (G_j w)(G_j w)' with d Brownian motions is a tensor of rank d (as an
+    n(1 + n + m) square); the fit of 50k transitions has that rank (three states, d = 2 and
+    d = 1), and its drift is as precise as the generalised least squares with the true noise
+    (within 20 %). Before, the fitted tensor had full rank (7 and 6 eigenvalues above 1e-9 of
+    the largest on these runs): on the rank-one problem (9808 of the split limit-matrix-3) its
+    estimation noise sat in the noise's two null directions far above the floor, and the
+    drift's error on this run was 49 times the reference's (0.047 against 0.00094)."""
+    from exploratory.testing.family import matrix_problem
+
+    p = matrix_problem(seed)
+    d = p.C.shape[0]
+    assert (p.n, d) in ((3, 2), (3, 1))
+    data = _data(p, explore(solve(p).policy, 1.0), 50_000, 4242)
+    fit = fit_dynamics(data, 0.01)
+    k = fit.W.shape[0] * fit.W.shape[1]
+    vals = np.linalg.eigvalsh(fit.W.reshape(k, k))
+    assert np.sum(vals > 1e-9 * vals[-1]) == d
+    err = np.linalg.norm(np.concatenate([fit.A - p.A, fit.B - p.B], axis=1))
+    assert err < 1.2 * _true_noise_drift_error(p, data, 0.01)

@@ -245,6 +245,29 @@ def _noise_fit(F2, w1, e, dt, S) -> tuple[np.ndarray, np.ndarray]:
     return W, _quadratic_form(w1, W)
 
 
+def _lowest_rank(W: np.ndarray, w: np.ndarray, e: np.ndarray, dt: float, level: float,
+                 S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The noise tensor of the lowest rank that the residuals allow, for n > 1: W truncated to
+    its r largest eigen-components (as an n(1 + kz) square), for the least r at which the
+    floored S(z) it gives is :func:`_calibrated` against ``e``; W itself (and ``S``, its forms
+    at the rows ``w``) if none is. A true noise sum_j (G_j w)(G_j w)' with d Brownian motions
+    has rank d, and S(z) a null space of n - d dimensions at every z, in which the Euler
+    chain's increments carry no noise; the fitted tensor, positive semi-definite but of full
+    rank, left estimation noise in those directions far above the floor, and the drift's
+    generalised least squares weighted them accordingly. A rank too low leaves a direction
+    with noise at the floor's level, which the check refuses (e'S^{-1}e/dt far above its
+    mean)."""
+    n, p = W.shape[:2]
+    vals, vecs = np.linalg.eigh(W.reshape(n * p, n * p))
+    for r in range(1, n * p):
+        top = vecs[:, -r:]
+        Wr = ((top * np.maximum(vals[-r:], 0.0)) @ top.T).reshape(n, p, n, p)
+        Sr = _quadratic_form(w, Wr)
+        if _calibrated(e, _floored(Sr, level), dt, level):
+            return Wr, Sr
+    return W, S
+
+
 def _floored(S: np.ndarray, level: float) -> np.ndarray:
     """S + level I: every eigenvalue at least ``level`` (S is positive semi-definite)."""
     return S + level * np.eye(S.shape[1])
@@ -286,6 +309,8 @@ def fit_dynamics(data: Transitions, dt: float, floor: float = 1e-3) -> DynamicsF
         if i == 0:  # the floor: a share of the typical noise level, from the raw residuals
             level = max(floor * float(np.median(np.sum(e * e, axis=1))) / (n * dt), 1e-300)
         W, S_new = _noise_fit(F2, F1, e, dt, S)
+        if n > 1:
+            W, S_new = _lowest_rank(W, F1, e, dt, level, S_new)
         S_new = _floored(S_new, level)
         if kept is not None and not _calibrated(e, S_new, dt, level):
             break  # the reweighting ran away: keep the last calibrated fit
