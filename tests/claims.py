@@ -176,9 +176,20 @@ LIMIT_FILES = {
     "limit-finite-4": (
         "learning_limit_limit-finite-4_finite_q-learning-generator-value-weighted.json",
     ),
+    "limit-matrix-4": ("learning_limit_limit-matrix-4_matrix_q-learning-plug-in.json",),
 }
-#: The learner of each of ``LIMIT_FILES`` (the generator form where not named).
-LIMIT_FILE_LEARNER = {"limit-finite-4": "q-learning, generator, value-weighted"}
+#: The learner of each of ``LIMIT_FILES`` (the generator form where not named), and its
+#: setting (the finite horizon where not named).
+LIMIT_FILE_LEARNER = {
+    "limit-finite-4": "q-learning, generator, value-weighted",
+    "limit-matrix-4": "q-learning",
+}
+LIMIT_FILE_SETTING = {"limit-matrix-4": "matrix"}
+
+
+def _file_setting(key: str) -> str:
+    """The setting of the result set ``key`` of ``LIMIT_FILES``."""
+    return LIMIT_FILE_SETTING.get(key, "finite")
 
 
 def _file_learner(key: str) -> str:
@@ -1046,6 +1057,8 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
                                             50000, 0.01), str),
     "limit-matrix-weights-02": (_limit_share("limit", "matrix", "plug-in, true-noise weights",
                                              50000, 0.002), str),
+    "limit-matrix4-q-02": (_matrix2("q-learning", 0.002, "limit-matrix-4"), str),
+    "limit-matrix4-q-1": (_matrix2("q-learning", 0.01, "limit-matrix-4"), str),
     "limit-matrix3-q-1": (_matrix2("q-learning", 0.01, "limit-matrix-3"), str),
     "limit-matrix3-q-02": (_matrix2("q-learning", 0.002, "limit-matrix-3"), str),
     "limit-matrix3-plug-1": (_matrix2("plug-in", 0.01, "limit-matrix-3"), str),
@@ -1076,10 +1089,13 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
         _limit_share("limit-finite-3", "finite", "q-learning, generator", 50000, 0.01), str
     ),
     **{f"{key}-table": (_limit_table(key), str) for key in LIMIT_FILES},
-    **{f"{key}-cells": (_limit_cells(key, "finite", _file_learner(key)), str)
+    **{f"{key}-cells": (_limit_cells(key, _file_setting(key), _file_learner(key)), str)
        for key in LIMIT_FILES},
-    **{f"{key}-medians": (_limit_medians(key, "finite", _file_learner(key)), str)
+    **{f"{key}-medians": (_limit_medians(key, _file_setting(key), _file_learner(key)), str)
        for key in LIMIT_FILES},
+    "limit-matrix-4-plug-cells": (_limit_cells("limit-matrix-4", "matrix", "plug-in"), str),
+    "limit-matrix-4-agree": (_limit_agreement("limit-matrix-4", "matrix", "q-learning", 50000),
+                             str),
     "limit-finite4-vw-50k": (
         _limit_share("limit-finite-4", "finite", _file_learner("limit-finite-4"), 50000, 0.01),
         str,

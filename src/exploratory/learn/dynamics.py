@@ -17,8 +17,10 @@ learners need from those transitions:
 The two are solved alternately (iteratively reweighted least squares), four times, from a first
 pass that assumes S proportional to 1 + |z|^2. The fitted S is projected onto the positive
 semi-definite forms (:func:`_psd_forms`: for n > 1, a positive semi-definite tensor with the
-fitted forms, not the symmetric one made positive) and floored at ``floor`` times the
-residuals' median level, so that the
+fitted forms, not the symmetric one made positive), truncated for n > 1 to the lowest rank
+the residuals allow (:func:`_lowest_rank`: a noise of d Brownian motions has rank d, and
+exact null directions, in which the increments carry no noise), and floored at ``floor``
+times the residuals' median level, so that the
 points where the noise vanishes (C x + D u = 0) cannot take over the fits; and a reweighting
 step whose S no longer matches the residuals as a whole (:func:`_calibrated`) is discarded for
 the last one that did: where the noise nearly vanishes (D near 0), an unguarded reweighting can
