@@ -15,6 +15,30 @@ import sys
 root = pathlib.Path(__file__).resolve().parents[1]
 MUTS = [
     (
+        "finite-horizon q: the value weights without J's Hessian",
+        "src/exploratory/learn/finite_q.py",
+        "        w = _noise_weights(fit, env.dt, sym_from(tri, n))\n",
+        "        w = _noise_weights(fit, env.dt)\n",
+        "tests/test_finite_q.py::test_value_weights_keep_q_concave_on_a_value_spanning_four_decades",
+        {},
+    ),
+    (
+        "noise fit: the calibration check against n",
+        "src/exploratory/learn/dynamics.py",
+        "    expected = n - level * float(np.mean(np.trace(Sinv, axis1=1, axis2=2)))\n",
+        "    expected = n\n",
+        "tests/test_learn_family.py::test_a_right_fit_of_a_rank_one_noise_in_two_states_is_calibrated",
+        {},
+    ),
+    (
+        "noise fit: the tensor kept at full rank",
+        "src/exploratory/learn/dynamics.py",
+        "            W, S_new = _lowest_rank(W, F1, e, dt, level, S_new)\n",
+        "            pass\n",
+        "tests/test_learn_family.py::test_the_noise_fit_has_the_rank_of_the_noise",
+        {},
+    ),
+    (
         "finite-horizon q: the terminal reward without its control variate",
         "src/exploratory/learn/finite_q.py",
         "    rdt[last] += (fv[last] + lin[last] - value_features(data.xn[last])) @ h\n",
