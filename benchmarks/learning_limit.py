@@ -322,6 +322,12 @@ def main() -> None:
         help="run only these learners or references (separated by ';'), into a file of their own",
     )
     ap.add_argument("--from-json", action="store_true", help="rewrite the .md from the .json")
+    ap.add_argument(
+        "--limits-from",
+        default="",
+        help="take the limits from this results file of the same split and settings (they "
+        "depend on the problems and budgets alone) instead of computing them again",
+    )
     args = ap.parse_args()
     settings = tuple(s for s in args.settings.split(",") if s)
     bad = [s for s in settings if s not in SETTINGS]
@@ -342,16 +348,30 @@ def main() -> None:
     t0 = time.perf_counter()
     lim, runs = jobs(args.split, settings, learners)
     with ProcessPoolExecutor(args.workers) as ex:
-        limits = _progress("limits", ex.map(limit_job, lim), len(lim))
+        if args.limits_from:
+            limits = _reused_limits(Path(args.limits_from), args.split, lim)
+        else:
+            limits = _progress("limits", ex.map(limit_job, lim), len(lim))
         rows = _progress("runs", ex.map(run_job, runs, chunksize=4), len(runs))
     res = {
         "split": args.split, "settings": list(settings), "status": S.STATUS[args.split],
         "split_commit": _split_commit(), "code_commit": code_commit(), "machine": machine(),
         "seconds": time.perf_counter() - t0, "limits": limits, "runs": rows,
         "learners": list(learners or ()),
+        "limits_from": Path(args.limits_from).name if args.limits_from else None,
     }  # fmt: skip
     res["summary"] = summary(res)
     save(stem, res, markdown(res))
+
+
+def _reused_limits(path: Path, split: str, lim: list) -> list:
+    """The limits of an earlier results file of ``split``, which must hold exactly the limit
+    jobs ``lim`` (setting, problem, budget)."""
+    old = json.loads(path.read_text())
+    have = sorted((r["setting"], r["problem"], r["steps"]) for r in old["limits"])
+    if old["split"] != split or have != sorted(lim):
+        raise SystemExit(f"error: --limits-from: {path} does not hold the limits of this run")
+    return old["limits"]
 
 
 def _progress(what: str, results, total: int) -> list:
