@@ -177,6 +177,7 @@ LIMIT_FILES = {
         "learning_limit_limit-finite-4_finite_q-learning-generator-value-weighted.json",
     ),
     "limit-matrix-4": ("learning_limit_limit-matrix-4_matrix_q-learning-plug-in.json",),
+    "limit-finite-4-noise": ("learning_limit_limit-finite-4_finite_q-learning-generator.json",),
 }
 #: The learner of each of ``LIMIT_FILES`` (the generator form where not named), and its
 #: setting (the finite horizon where not named).
@@ -1096,6 +1097,9 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
     "limit-matrix-4-plug-cells": (_limit_cells("limit-matrix-4", "matrix", "plug-in"), str),
     "limit-matrix-4-agree": (_limit_agreement("limit-matrix-4", "matrix", "q-learning", 50000),
                              str),
+    "limit-finite4-noise-50k": (
+        _limit_share("limit-finite-4-noise", "finite", "q-learning, generator", 50000, 0.01), str
+    ),
     "limit-finite4-vw-50k": (
         _limit_share("limit-finite-4", "finite", _file_learner("limit-finite-4"), 50000, 0.01),
         str,
