@@ -339,23 +339,17 @@ def test_a_right_fit_of_a_rank_one_noise_in_two_states_is_calibrated():
 
 
 def _true_noise_drift_error(p, data, dt: float) -> float:
-    """The error of (A, B) by generalised least squares of dX/dt on (1, x, u), weighted by
-    dt (S + f I)^-1 with S the true noise and f 1e-3 of its median trace / n (the fit's own
-    floor, since a rank-one S is singular)."""
-    x, u = data.x, data.u
-    n = x.shape[1]
-    sig = np.einsum("jab,kb->kaj", p.C, x) + np.einsum("jab,kb->kaj", p.D, u)
-    S = np.einsum("kaj,kbj->kab", sig, sig)
-    f = 1e-3 * float(np.median(np.trace(S, axis1=1, axis2=2))) / n
-    W = dt * np.linalg.inv(S + f * np.eye(n))
-    F = np.concatenate([np.ones((len(x), 1)), x, u], axis=1)
-    y = (data.xn - x) / dt
-    k = F.shape[1]
-    normal = np.einsum("kab,ki,kj->aibj", W, F, F).reshape(n * k, n * k)
-    coef = np.linalg.solve(normal, np.einsum("kab,kb,ki->ai", W, y, F).reshape(n * k))
-    coef = coef.reshape(n, k)
-    return float(np.linalg.norm(np.concatenate([coef[:, 1 : 1 + n] - p.A,
-                                                coef[:, 1 + n :] - p.B], axis=1)))  # fmt: skip
+    """The error of (A, B) fitted by the limit benchmark's reference, "plug-in, true-noise
+    weights": generalised least squares of dX/dt on (1, x, u) weighted by the true noise,
+    floored as the learners' fit is (a rank-one noise is singular)."""
+    import pathlib
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
+    from learning_limit import _true_weights_drift
+
+    A, B = _true_weights_drift(p, data, dt)
+    return float(np.linalg.norm(np.concatenate([A - p.A, B - p.B], axis=1)))
 
 
 @pytest.mark.parametrize("seed", [9503, 9808])
