@@ -38,16 +38,16 @@ Zhou, "q-Learning in continuous time" (JMLR 2023), with time in the features:
   fit (:func:`_noise_weights`), and time polynomials of degree 9 (``degree``): a problem whose
   K2(t) spans orders of magnitude over [0, T] no longer lets the times of large K2 decide J
   where K2 is small, and degree 5 could not hold such a J.
-
-The defaults are the form that is at the information limit on a held-out split
-(``docs/learning.md``, "J's weights with its own Hessian, and degree 9 in t"); until then they
-were ``q_form = "fitted"``, ``weights = "noise"``, ``degree = 5``, which give that learner bit
-for bit.
 * **the improvement**: the Gibbs policy of q at every step time, N(-C_uu^{-1}(C_ux x + c_u),
   -lam C_uu^{-1}), tabulated on the steps' times (a
   :class:`~exploratory.model.policy.TimeVaryingPolicy`), within a trust region per step time
   (:func:`_trust_region`); at the times where C_uu(t) is not negative definite (q has no Gibbs
   maximiser there) the current policy is kept, and the event says at how many.
+
+The defaults are the form that is at the information limit on a held-out split
+(``docs/learning.md``, "J's weights with its own Hessian, and degree 9 in t"); until then they
+were ``q_form = "fitted"``, ``weights = "noise"``, ``degree = 5``, which give that learner bit
+for bit.
 
 Each of ``rounds`` rounds collects ``steps / rounds`` environment steps of whole episodes with
 the current mean and the covariance raised to at least ``explore_variance``, refits the
