@@ -4,7 +4,9 @@ discounted, finite horizon and ergodic.
 Run:  python benchmarks/learning_limit.py --split limit [--settings scalar,finite] [--workers 2]
       [--learners "NAME;NAME"]
 Writes benchmarks/results/learning_limit_<split>.{json,md} (``--from-json`` rewrites the .md;
-``--settings`` and ``--learners`` add their names to the file's).
+``--settings`` and ``--learners`` add their names to the file's; ``--limits-from FILE`` takes
+the limits from an earlier results file of the same split and settings, which the file then
+names, instead of computing them again).
 The splits, budgets, tolerances and the criterion are those of ``benchmarks/limit_splits.py``,
 committed before any change they could prompt.
 
