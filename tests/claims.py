@@ -352,7 +352,7 @@ _SETTING_NAMES = {"scalar": "scalar discounted", "matrix": "matrix discounted",
                   "finite": "finite horizon", "ergodic": "ergodic"}  # fmt: skip
 
 
-def _matrix2(learner: str, tol: float, split: str = "limit-matrix-2") -> Callable[[], str]:
+def _matrix_share(learner: str, tol: float, split: str = "limit-matrix-2") -> Callable[[], str]:
     """'share (limit L)' of a learner on a held-out matrix split of its own (the second, or
     ``split``)."""
 
@@ -1058,17 +1058,17 @@ CLAIMS: dict[str, tuple[Callable[[], Any], Callable[[Any], str]]] = {
                                             50000, 0.01), str),
     "limit-matrix-weights-02": (_limit_share("limit", "matrix", "plug-in, true-noise weights",
                                              50000, 0.002), str),
-    "limit-matrix4-q-02": (_matrix2("q-learning", 0.002, "limit-matrix-4"), str),
-    "limit-matrix4-q-1": (_matrix2("q-learning", 0.01, "limit-matrix-4"), str),
-    "limit-matrix3-q-1": (_matrix2("q-learning", 0.01, "limit-matrix-3"), str),
-    "limit-matrix3-q-02": (_matrix2("q-learning", 0.002, "limit-matrix-3"), str),
-    "limit-matrix3-plug-1": (_matrix2("plug-in", 0.01, "limit-matrix-3"), str),
-    "limit-matrix3-plug-02": (_matrix2("plug-in", 0.002, "limit-matrix-3"), str),
+    "limit-matrix4-q-02": (_matrix_share("q-learning", 0.002, "limit-matrix-4"), str),
+    "limit-matrix4-q-1": (_matrix_share("q-learning", 0.01, "limit-matrix-4"), str),
+    "limit-matrix3-q-1": (_matrix_share("q-learning", 0.01, "limit-matrix-3"), str),
+    "limit-matrix3-q-02": (_matrix_share("q-learning", 0.002, "limit-matrix-3"), str),
+    "limit-matrix3-plug-1": (_matrix_share("plug-in", 0.01, "limit-matrix-3"), str),
+    "limit-matrix3-plug-02": (_matrix_share("plug-in", 0.002, "limit-matrix-3"), str),
     "limit-matrix3-rank-one": (_matrix3_rank_one, str),
-    "limit-matrix2-q-1": (_matrix2("q-learning", 0.01), str),
-    "limit-matrix2-q-02": (_matrix2("q-learning", 0.002), str),
-    "limit-matrix2-plug-1": (_matrix2("plug-in", 0.01), str),
-    "limit-matrix2-plug-02": (_matrix2("plug-in", 0.002), str),
+    "limit-matrix2-q-1": (_matrix_share("q-learning", 0.01), str),
+    "limit-matrix2-q-02": (_matrix_share("q-learning", 0.002), str),
+    "limit-matrix2-plug-1": (_matrix_share("plug-in", 0.01), str),
+    "limit-matrix2-plug-02": (_matrix_share("plug-in", 0.002), str),
     "limit-matrix-weights-agree": (_limit_agreement("limit", "matrix",
                                                     "plug-in, true-noise weights", 50000), str),
     "limit-matrix-truenoise-1": (_limit_share("limit", "matrix", "plug-in, true noise", 50000,

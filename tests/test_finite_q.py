@@ -73,8 +73,10 @@ def _exact_step(p: LQProblem, t: float) -> tuple[float, float]:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_improvement_is_the_exact_policy_improvement_step(seed, q_form):
     """From 20k steps of N(0, 1) on the development problem, the Gibbs policy of the fitted q
-    has the exact improvement's offset within 0.05 at t = 0, T/4, T/2, 3T/4 (measured: at most
-    0.016 over these seeds) and its gain within 10 % (the gains are -3.2 to -1.4). With q's
+    has the exact improvement's offset within 0.05 at t = 0, T/4, T/2, 3T/4 (measured at the
+    defaults, degree 9 and the value weights: at most 0.018 over these seeds and both forms;
+    0.016 at degree 5 with the noise weights) and its gain within 10 % (measured: at most
+    8.9 %; the gains are -3.2 to -1.4). With q's
     coefficients free polynomials in t and h(X_T) without its control variate (the learner
     before its redesign) the offset was off by 0.12 to 0.16 on the same data. The same for q's
     maps read off the dynamics' fit (the generator form)."""
